@@ -52,7 +52,7 @@ def cholesky(name, S):
         try:
             np.linalg.cholesky(Si)
         except np.linalg.LinAlgError:
-            where = "" if S.ndim == 2 else f" at index {np.unravel_index(i, S.shape[:-2])}"
+            where = "" if S.ndim == 2 else f" at index {tuple(int(j) for j in np.unravel_index(i, S.shape[:-2]))}"
             raise ValueError(f"{name} must be positive definite{where}") from None
     raise ValueError(f"{name} must be positive definite")  # pragma: no cover
 

@@ -1,0 +1,153 @@
+"""The KL-constrained LQG update of Section IV-A, with dual gradient descent on eta.
+
+    min_p E_p[l(tau)] - nu H(p(tau))   s.t.   KL(p(tau) || p_hat(tau)) <= epsilon
+
+The paper's problem is nu = 0. Its Lagrangian E_p[l] + eta (KL - epsilon) has the form of a
+maximum-entropy problem under the modified cost
+
+    l~(x, u) = (l(x, u) - eta log p_hat(u|x)) / (eta + nu)        (nu = 0: l/eta - log p_hat),
+
+so one LQR backward pass (``minigps.lqr.backward``) minimises it for a given eta. The dual
+variable eta is then found by a bracketing search on the monotone function
+eta -> KL(p_eta || p_hat): a secant step in (log eta, log KL) space, kept inside the bracket
+once there is one (Illinois-style regula falsi, with bisection as the fallback).
+
+nu > 0 adds an entropy bonus (nu = 1 is the maximum-entropy problem whose unconstrained answer
+is the max-ent LQR controller N(K, k, Q_uu^-1)); then eta = 0 is allowed, and is returned when
+the unconstrained solution already satisfies the bound.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _validate
+from .linear_gaussian import LinearGaussianController
+from .lqr import NotPositiveDefiniteError, backward
+from .marginals import kl_divergence
+from .quadratic import QuadraticCost
+
+
+def neg_log_prob(controller):
+    """-log p(u|x) of a linear-Gaussian controller as a QuadraticCost in z = [x; u].
+
+    -log N(u; K x + k, C) = 1/2 (u - K x - k)^T C^-1 (u - K x - k) + 1/2 log det(2 pi C).
+    Returns C: (T, dX+dU, dX+dU), c: (T, dX+dU), c0: (T,).
+    """
+    T, dU, dX = controller.K.shape
+    M = np.concatenate([-controller.K, np.broadcast_to(np.eye(dU), (T, dU, dU))], axis=2)  # u - Kx = M z
+    P = controller.inv_C
+    PM = P @ M
+    C = np.swapaxes(M, 1, 2) @ PM
+    c = -np.einsum("tij,ti->tj", PM, controller.k)
+    c0 = 0.5 * (np.einsum("ti,tij,tj->t", controller.k, P, controller.k) + controller.logdet_C + dU * np.log(2 * np.pi))
+    return QuadraticCost(C, c, c0)
+
+
+@dataclass
+class UpdateInfo:
+    """What the dual search did: the final eta and KL, and every pass tried."""
+
+    eta: float
+    kl: float
+    epsilon: float
+    passes: int
+    converged: bool
+    constraint_active: bool
+    trace: list = field(default_factory=list)  # (eta, kl) per backward pass; kl = inf when Q_uu was not PD
+
+
+def kl_update(prev, dynamics, cost, epsilon, eta=1.0, nu=0.0, tol=0.1, eta_min=1e-8, eta_max=1e16, max_passes=30):
+    """Return (new LinearGaussianController, UpdateInfo) with KL(p || p_prev) within tol * epsilon of epsilon.
+
+    prev: the previous controller p_hat (T, dU, dX); dynamics: LinearGaussianDynamics fitted around
+    it; cost: QuadraticCost (T, dZ, dZ) - the task cost plus any extra quadratic terms (guided
+    policy search adds its policy term here); epsilon: bound on the total KL over the trajectory;
+    eta: warm start (pass the previous iteration's eta); nu: entropy weight (0 in the paper).
+    """
+    if not isinstance(prev, LinearGaussianController):
+        raise TypeError(f"prev must be a LinearGaussianController, got {type(prev).__name__}")
+    epsilon = _validate.positive("epsilon", epsilon)
+    nu = _validate.positive("nu", nu, allow_zero=True)
+    tol = _validate.positive("tol", tol)
+    eta_min, eta_max = _validate.positive("eta_min", eta_min), _validate.positive("eta_max", eta_max)
+    eta = min(max(_validate.positive("eta", eta, allow_zero=True), eta_min), eta_max)
+    nll = neg_log_prob(prev)
+    trace, solutions = [], {}
+
+    def solve(eta):
+        try:
+            new, _ = backward(dynamics, (cost + eta * nll) * (1.0 / (eta + nu)))
+        except NotPositiveDefiniteError:
+            trace.append((eta, np.inf))
+            return np.inf
+        kl = float(kl_divergence(new, prev, dynamics).sum())
+        trace.append((eta, kl))
+        solutions[eta] = (new, kl)
+        return kl
+
+    def done(kl):
+        return abs(kl - epsilon) <= tol * epsilon
+
+    def finish(eta, converged, active=True):
+        new, kl = solutions[eta]
+        return new, UpdateInfo(eta, kl, epsilon, len(trace), converged, active, trace)
+
+    if nu > 0:  # the unconstrained solution (eta = 0) may already satisfy the bound
+        if solve(0.0) <= epsilon * (1 + tol):
+            return finish(0.0, True, active=False)
+    lo = hi = None  # (log eta, log(KL/epsilon)) where KL is too large / small enough
+    last_side, points = None, []
+    log_eta = np.log(eta)
+    while len(trace) < max_passes:
+        kl = solve(np.exp(log_eta))
+        if done(kl):
+            return finish(np.exp(log_eta), True)
+        g = np.log(kl / epsilon) if np.isfinite(kl) else np.inf
+        side = "lo" if g > 0 else "hi"
+        if side == last_side:  # Illinois: the end kept twice in a row counts half
+            if side == "lo" and hi is not None:
+                hi = (hi[0], hi[1] / 2)
+            elif side == "hi" and lo is not None and np.isfinite(lo[1]):
+                lo = (lo[0], lo[1] / 2)
+        if side == "lo":
+            lo = (log_eta, g)
+        else:
+            hi = (log_eta, g)
+        last_side = side
+        if np.isfinite(g):
+            points.append((log_eta, g))
+        if hi is None and log_eta >= np.log(eta_max):
+            raise ValueError(f"no eta <= eta_max = {eta_max:g} satisfies KL <= epsilon = {epsilon:g}")
+        if lo is None and log_eta <= np.log(eta_min):  # constraint inactive even at the smallest eta
+            return finish(np.exp(log_eta), True, active=False)
+        log_eta = _next_log_eta(lo, hi, points, np.log(eta_min), np.log(eta_max))
+    # No convergence within the budget: return the best solution that satisfies the bound.
+    feasible = [e for e, (_, kl) in solutions.items() if kl <= epsilon * (1 + tol)]
+    best = max(feasible, key=lambda e: solutions[e][1])
+    return finish(best, False)
+
+
+def _next_log_eta(lo, hi, points, log_min, log_max):
+    """The next trial log eta from the bracket ends lo (KL > epsilon) and hi (KL <= epsilon).
+
+    Each end is (log eta, log(KL/epsilon)); ``points`` lists every finite (log eta, log(KL/eps))
+    tried. log KL is close to linear in log eta, so a secant step is accurate. Before there is a
+    bracket, the secant through the last two points extrapolates (slope -2 with one point:
+    KL ~ 1/eta^2 for large eta), at most a factor 1000 in eta per pass; after a non-PD Q_uu,
+    eta is raised tenfold.
+    """
+    if lo is not None and hi is not None:
+        (a, ga), (b, gb) = lo, hi
+        x = 0.5 * (a + b) if not np.isfinite(ga) else a - ga * (b - a) / (gb - ga)
+        margin = 0.05 * abs(b - a)
+        return x if min(a, b) + margin < x < max(a, b) - margin else 0.5 * (a + b)
+    if hi is None and not np.isfinite(lo[1]):
+        return min(lo[0] + np.log(10.0), log_max)
+    x0, g0 = points[-1]
+    slope = -2.0
+    if len(points) >= 2 and points[-2][0] != x0:
+        s = (g0 - points[-2][1]) / (x0 - points[-2][0])
+        if s < 0:
+            slope = min(s, -0.05)
+    step = np.clip(-g0 / slope, -np.log(1e3), np.log(1e3))
+    return float(np.clip(x0 + step, log_min, log_max))

@@ -1,0 +1,79 @@
+"""Trajectory distributions of a linear-Gaussian controller under linear-Gaussian dynamics.
+
+Under linear dynamics the state-action marginals p(x_t, u_t) are Gaussian (Section IV-C), which
+gives the expected cost in closed form under a quadratic cost model, and the KL divergence
+between two controllers' trajectory distributions that share the dynamics.
+"""
+import numpy as np
+
+from .linear_gaussian import LinearGaussianController, LinearGaussianDynamics
+from .quadratic import QuadraticCost
+
+
+def _check_pair(controller, dynamics):
+    if not isinstance(controller, LinearGaussianController):
+        raise TypeError(f"controller must be a LinearGaussianController, got {type(controller).__name__}")
+    if not isinstance(dynamics, LinearGaussianDynamics):
+        raise TypeError(f"dynamics must be a LinearGaussianDynamics, got {type(dynamics).__name__}")
+    if (controller.T, controller.dX, controller.dU) != (dynamics.T, dynamics.dX, dynamics.dU):
+        raise ValueError(
+            f"controller (T, dX, dU) = {(controller.T, controller.dX, controller.dU)} does not match "
+            f"dynamics {(dynamics.T, dynamics.dX, dynamics.dU)}")
+
+
+def forward(controller, dynamics):
+    """The forward pass: Gaussian marginals p(x_t, u_t) = N(mu_t, Sigma_t).
+
+    Returns mu: (T, dX+dU) and Sigma: (T, dX+dU, dX+dU), from
+    u_t | x_t ~ N(K_t x_t + k_t, C_t) and x_{t+1} ~ N(F_t z_t + f_t, noise_t), x_0 ~ N(mu0, Sigma0).
+    """
+    _check_pair(controller, dynamics)
+    T, dX, dU = controller.T, controller.dX, controller.dU
+    mu, Sigma = np.empty((T, dX + dU)), np.empty((T, dX + dU, dX + dU))
+    mx, Sx = dynamics.mu0, dynamics.Sigma0
+    for t in range(T):
+        K = controller.K[t]
+        SxK = Sx @ K.T
+        mu[t] = np.concatenate([mx, K @ mx + controller.k[t]])
+        Sigma[t] = np.block([[Sx, SxK], [SxK.T, K @ SxK + controller.C[t]]])
+        if t < T - 1:
+            F = dynamics.F[t]
+            mx = F @ mu[t] + dynamics.f[t]
+            Sx = F @ Sigma[t] @ F.T + dynamics.noise[t]
+            Sx = 0.5 * (Sx + Sx.T)
+    return mu, Sigma
+
+
+def expected_cost(mu, Sigma, cost):
+    """E[l_t(z_t)] under z_t ~ N(mu_t, Sigma_t) for a quadratic cost: (T,).
+
+    E[1/2 z^T C z + c^T z + c0] = 1/2 tr(C Sigma) + l(mu). Sum it for the trajectory's cost.
+    mu: (T, dZ), Sigma: (T, dZ, dZ), cost: QuadraticCost.
+    """
+    if not isinstance(cost, QuadraticCost):
+        raise TypeError(f"cost must be a QuadraticCost, got {type(cost).__name__}")
+    mu, Sigma = np.asarray(mu, dtype=float), np.asarray(Sigma, dtype=float)
+    if mu.shape != cost.c.shape or Sigma.shape != cost.C.shape:
+        raise ValueError(f"mu {mu.shape} and Sigma {Sigma.shape} must match the cost's {cost.c.shape}, {cost.C.shape}")
+    return 0.5 * np.einsum("tij,tji->t", cost.C, Sigma) + cost(mu)
+
+
+def kl_divergence(new, old, dynamics):
+    """KL(p(tau) || p_old(tau)) for two controllers that share ``dynamics``, per step: (T,).
+
+    With shared dynamics the trajectory KL is sum_t E_{p(x_t)} KL(p(u_t|x_t) || p_old(u_t|x_t)),
+    and each term is, with P = C_old^-1, dK = K - K_old, dk = k - k_old, x_t ~ N(m, S):
+    1/2 [tr(P C) - dU + log|C_old| - log|C| + (dK m + dk)^T P (dK m + dk) + tr(dK^T P dK S)].
+    """
+    _check_pair(new, dynamics)
+    _check_pair(old, dynamics)
+    mu, Sigma = forward(new, dynamics)
+    dX = new.dX
+    m, S = mu[:, :dX], Sigma[:, :dX, :dX]
+    P = old.inv_C
+    dK, dk = new.K - old.K, new.k - old.k
+    dm = np.einsum("tij,tj->ti", dK, m) + dk
+    kl = 0.5 * (np.einsum("tij,tji->t", P, new.C) - new.dU + old.logdet_C - new.logdet_C
+                + np.einsum("ti,tij,tj->t", dm, P, dm)
+                + np.einsum("tji,tjk,tki->t", dK, P, dK @ S))
+    return np.maximum(kl, 0.0)
