@@ -1,0 +1,254 @@
+"""Gaussian mixture models fitted by expectation-maximisation: the prior of Section IV-B.
+
+The paper builds, at every iteration, a GMM over points (x_t, u_t, x_{t+1}) of recent
+trajectories; each cluster's conditional is a linear-Gaussian dynamics model and its marginal
+over (x_t, u_t) the region where that model holds (module ``dynamics`` turns it into a prior).
+This module is the generic part: a ``GMM`` value type, densities, and ``fit_gmm``.
+
+The paper does not say how EM is run. The choices made here (all in ``fit_gmm``'s docstring):
+k-means++ seeding or a warm start, covariances regularised relative to each dimension's data
+variance, empty clusters re-seeded, and a convergence test on the mean log-likelihood per point
+that also works when that log-likelihood is negative.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _validate
+
+_LOG_2PI = np.log(2.0 * np.pi)
+
+
+def _count(name, value, minimum):
+    """``value`` as an int >= ``minimum`` (bool and non-integral floats are refused)."""
+    if isinstance(value, bool) or not float(value).is_integer() or int(value) < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+@dataclass(frozen=True, eq=False)
+class GMM:
+    """p(z) = sum_k weights[k] N(z | means[k], covariances[k]).
+
+    weights: (K,) non-negative, summing to 1; means: (K, D); covariances: (K, D, D) symmetric
+    positive definite. ``chol`` (K, D, D) holds their lower Cholesky factors.
+    """
+
+    weights: np.ndarray
+    means: np.ndarray
+    covariances: np.ndarray
+
+    def __post_init__(self):
+        means = _validate.array("means", self.means, ndim=2)
+        K, D = means.shape
+        if K < 1 or D < 1:
+            raise ValueError(f"means must have shape (K, D) with K, D >= 1, got {means.shape}")
+        w = _validate.array("weights", self.weights, (K,))
+        if np.any(w < 0) or abs(w.sum() - 1.0) > 1e-6:
+            raise ValueError(f"weights must be non-negative and sum to 1, got sum {w.sum():.6g}")
+        covs = _validate.array("covariances", self.covariances, (K, D, D))
+        object.__setattr__(self, "chol", _validate.cholesky("covariances", covs))
+        object.__setattr__(self, "weights", w / w.sum())
+        object.__setattr__(self, "means", means)
+        object.__setattr__(self, "covariances", 0.5 * (covs + np.swapaxes(covs, 1, 2)))
+
+    @property
+    def K(self):
+        return self.means.shape[0]
+
+    @property
+    def D(self):
+        return self.means.shape[1]
+
+
+def _component_log_pdf(Y, means, chols):
+    """log N(y_n | mu_k, L_k L_k^T) for Y: (N, D), means: (K, D), chols: (K, D, D) -> (N, K).
+
+    One triangular inverse per cluster, then the whitened residuals L_k^-1 (y_n - mu_k) of all
+    points at once (a matrix product), so the cost is dominated by K (N x D x D) products.
+    """
+    K, D = means.shape
+    L_inv = np.linalg.solve(chols, np.broadcast_to(np.eye(D), chols.shape))
+    W = Y @ np.swapaxes(L_inv, 1, 2) - np.einsum("kij,kj->ki", L_inv, means)[:, None, :]
+    maha = np.einsum("knd,knd->kn", W, W)
+    logdet = 2.0 * np.log(np.diagonal(chols, axis1=1, axis2=2)).sum(axis=1)
+    return -0.5 * (maha + logdet[:, None] + D * _LOG_2PI).T
+
+
+def _log_sum_exp(a):
+    """log sum_k exp(a[n, k]) -> (N,), stable for large |a|."""
+    top = a.max(axis=1, keepdims=True)
+    top = np.where(np.isfinite(top), top, 0.0)
+    return top[:, 0] + np.log(np.exp(a - top).sum(axis=1))
+
+
+def _log_joint(gmm, points):
+    """log w_k + log N(z_n | mu_k, Sigma_k): (N, K), checking ``points``."""
+    if not isinstance(gmm, GMM):
+        raise TypeError(f"gmm must be a GMM, got {type(gmm).__name__}")
+    Z = _validate.array("points", points, (None, gmm.D))
+    with np.errstate(divide="ignore"):
+        return _component_log_pdf(Z, gmm.means, gmm.chol) + np.log(gmm.weights)
+
+
+def log_gaussian(points, mean, cov):
+    """log N(z_n | mean, cov) for points: (N, D), mean: (D,), cov: (D, D) SPD -> (N,)."""
+    mean = _validate.array("mean", mean, ndim=1)
+    Z = _validate.array("points", points, (None, mean.shape[0]))
+    cov = _validate.array("cov", cov, (mean.shape[0], mean.shape[0]))
+    return _component_log_pdf(Z, mean[None], _validate.cholesky("cov", cov)[None])[:, 0]
+
+
+def log_density(gmm, points):
+    """log p(z_n) under the mixture, points: (N, D) -> (N,) (log-sum-exp over clusters)."""
+    return _log_sum_exp(_log_joint(gmm, points))
+
+
+log_likelihood = log_density  # the same thing, under the name EM texts use
+
+
+def responsibilities(gmm, points):
+    """Posterior cluster probabilities p(k | z_n), points: (N, D) -> (N, K), rows sum to 1."""
+    lj = _log_joint(gmm, points)
+    return np.exp(lj - _log_sum_exp(lj)[:, None])
+
+
+def _seed(Y, K, rng):
+    """k-means++ seeding: K distinct points chosen with probability ~ squared distance to the
+    nearest seed so far, then every point assigned to its nearest seed.
+
+    Returns hard responsibilities (N, K) and each point's squared distance to its seed (N,).
+    """
+    N = Y.shape[0]
+    seeds = [int(rng.integers(N))]
+    d2 = ((Y - Y[seeds[0]]) ** 2).sum(axis=1)
+    for _ in range(1, K):
+        total = d2.sum()
+        i = int(rng.choice(N, p=d2 / total)) if total > 0 else int(rng.integers(N))
+        seeds.append(i)
+        d2 = np.minimum(d2, ((Y - Y[i]) ** 2).sum(axis=1))
+    C = Y[seeds]
+    dist = (C**2).sum(axis=1) - 2.0 * Y @ C.T
+    R = np.zeros((N, K))
+    R[np.arange(N), dist.argmin(axis=1)] = 1.0
+    return R, d2
+
+
+def _fast_log_pdf(Y, Y2, mu, S):
+    """``_component_log_pdf`` for the normalised data Y: (N, D) of ``fit_gmm``; S: (K, D, D).
+
+    Y2: (D(D+1)/2, N) holds the products y_i y_j (i <= j) of every point, computed once per fit,
+    so the Mahalanobis terms y'P_k y - 2 y'P_k mu_k + mu_k'P_k mu_k of all points and clusters
+    are one matrix product with the precisions P_k. (Fine for data of unit variance; the
+    public functions use whitened residuals, which stay accurate far from the origin.)
+    """
+    D = Y.shape[1]
+    L = np.linalg.cholesky(S)
+    L_inv = np.linalg.solve(L, np.broadcast_to(np.eye(D), L.shape))
+    P = np.swapaxes(L_inv, 1, 2) @ L_inv
+    i, j = np.triu_indices(D)
+    Pmu = np.einsum("kij,kj->ki", P, mu)
+    maha = (P[:, i, j] * np.where(i == j, 1.0, 2.0)) @ Y2 - 2.0 * Pmu @ Y.T + (Pmu * mu).sum(axis=1)[:, None]
+    logdet = 2.0 * np.log(np.diagonal(L, axis1=1, axis2=2)).sum(axis=1)
+    return -0.5 * (maha + logdet[:, None] + D * _LOG_2PI).T
+
+
+def _m_step(Y, Y2, R, badness, reg):
+    """Weights, means and regularised covariances from responsibilities R: (N, K).
+
+    Second moments come from Y2 (see ``_fast_log_pdf``); in the normalised coordinates the
+    rounding error of E[yy'] - mu mu' (~1e-15) is far below the ridge ``reg``.
+    A cluster owning (almost) no point (sum_n R[n, k] < 1e-8 N) is re-seeded at the points with
+    the largest ``badness`` (N,), i.e. those the current model explains worst, with the identity
+    covariance (the data's variance, in these coordinates) and one point's worth of weight.
+    """
+    N, D = Y.shape
+    Nk = R.sum(axis=0)
+    empty = Nk < 1e-8 * N
+    Nk_safe = np.where(empty, 1.0, Nk)
+    mu = (R.T @ Y) / Nk_safe[:, None]
+    i, j = np.triu_indices(D)
+    S = np.empty((len(Nk), D, D))
+    S[:, i, j] = S[:, j, i] = (Y2 @ R).T / Nk_safe[:, None]
+    S += reg * np.eye(D) - mu[:, :, None] * mu[:, None, :]
+    if empty.any():
+        worst = np.argsort(badness)[::-1][: empty.sum()]
+        mu[empty] = Y[worst]
+        S[empty] = (1.0 + reg) * np.eye(D)
+        Nk = np.where(empty, 1.0, Nk)
+    return Nk / Nk.sum(), mu, S
+
+
+def fit_gmm(points, n_clusters, rng, max_iter=100, tol=1e-4, reg=1e-6, init=None):
+    """Fit a K-component GMM to points: (N, D) by EM. Returns ``(GMM, info)``.
+
+    info: ``iterations`` (EM steps taken), ``log_likelihood`` (mean log p(z_n) per point of
+    the initial model and after each step, length iterations + 1), ``converged`` (bool).
+
+    Choices the paper leaves open:
+
+    - Coordinates. EM runs on the data centred and divided by each dimension's standard
+      deviation, so no dimension dominates by its units; the result is mapped back.
+      A zero-variance dimension gets the standard deviation sqrt(1e-6 mean variance)
+      (1 if all variances are 0) instead of 0, so nothing divides by zero.
+    - Regularisation. ``reg`` is added to every covariance's diagonal in those coordinates,
+      i.e. ``reg`` times each dimension's data variance in the original ones: clusters with fewer
+      points than dimensions (usual here: ~100 points per cluster in D = 85) stay positive
+      definite whatever the units. (The ridge makes EM monotone only up to O(reg).)
+    - Initialisation. ``init=None``: k-means++ seeding with ``rng``, every point assigned to its
+      nearest seed, and one M-step. ``init`` a GMM with ``n_clusters`` components: a warm start
+      from it (e.g. the previous iteration's prior; the ridge is added to its covariances too),
+      which needs only a few steps.
+    - Empty clusters are re-seeded at the worst-explained points (see ``_m_step``); K is kept.
+    - Convergence: stop when |ll_i - ll_{i-1}| <= tol * max(1, |ll_i'|) for the mean
+      log-likelihood per point ll, a test that works whatever the sign of ll; ll' is ll in the
+      normalised coordinates (ll plus the sum of log standard deviations), so that the test
+      does not depend on the data's units (|ll'| is roughly 1.4 D for unclustered data).
+    """
+    Z = _validate.array("points", points, ndim=2)
+    N, D = Z.shape
+    if N < 1 or D < 1:
+        raise ValueError(f"points must have shape (N, D) with N, D >= 1, got {Z.shape}")
+    K = _count("n_clusters", n_clusters, 1)
+    if K > N:
+        raise ValueError(f"n_clusters ({K}) must not exceed the number of points ({N})")
+    _validate.rng("rng", rng)
+    max_iter = _count("max_iter", max_iter, 0)
+    tol = _validate.positive("tol", tol, allow_zero=True)
+    reg = _validate.positive("reg", reg)
+    if reg < 1e-10:
+        raise ValueError(f"reg must be >= 1e-10 (relative to the data variance), got {reg!r}")
+
+    shift, var = Z.mean(axis=0), Z.var(axis=0)
+    floor = 1e-6 * var.mean() if var.mean() > 0 else 1.0
+    scale = np.sqrt(np.maximum(var, floor))
+    Y = (Z - shift) / scale
+    log_jacobian = np.log(scale).sum()
+    Yt, Y2, row = np.ascontiguousarray(Y.T), np.empty((D * (D + 1) // 2, N)), 0
+    for a in range(D):  # rows in np.triu_indices order: (a, a), (a, a+1), ..., (a, D-1)
+        np.multiply(Yt[a], Yt[a:], out=Y2[row : row + D - a])
+        row += D - a
+    if init is None:
+        w, mu, S = _m_step(Y, Y2, *_seed(Y, K, rng), reg)
+    elif not isinstance(init, GMM):
+        raise TypeError(f"init must be a GMM or None, got {type(init).__name__}")
+    elif init.means.shape != (K, D):
+        raise ValueError(f"init must have n_clusters={K} components in D={D}, got {init.means.shape}")
+    else:
+        S = init.covariances / np.outer(scale, scale) + reg * np.eye(D)
+        w, mu = init.weights, (init.means - shift) / scale
+
+    trace, converged, steps = [], False, 0
+    while True:
+        with np.errstate(divide="ignore"):
+            lj = _fast_log_pdf(Y, Y2, mu, S) + np.log(w)
+        lse = _log_sum_exp(lj)
+        ll = lse.mean() - log_jacobian
+        converged = bool(trace) and abs(ll - trace[-1]) <= tol * max(1.0, abs(lse.mean()))
+        trace.append(ll)
+        if converged or steps == max_iter:
+            break
+        w, mu, S = _m_step(Y, Y2, np.exp(lj - lse[:, None]), -lse, reg)
+        steps += 1
+    gmm = GMM(w, shift + mu * scale, S * np.outer(scale, scale))
+    return gmm, {"iterations": steps, "log_likelihood": np.array(trace), "converged": converged}
