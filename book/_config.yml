@@ -1,0 +1,30 @@
+# Jupyter Book 1.x configuration of the minigps book (build: python book/build_html.py).
+# The notebooks are stored executed (book/execute.py); the book build never runs them.
+title: "minigps: guided policy search, one piece at a time"
+author: "the minigps authors"
+copyright: "2026"
+only_build_toc_files: true
+exclude_patterns: [_build, "**.ipynb_checkpoints", "*.py", "README*"]
+
+execute:
+  execute_notebooks: "off"
+
+parse:
+  myst_enable_extensions: [amsmath, dollarmath, colon_fence]
+
+html:
+  use_repository_button: false
+  use_issues_button: false
+  use_edit_page_button: false
+  use_multitoc_numbering: false
+  home_page_in_navbar: true
+
+launch_buttons:
+  notebook_interface: "classic"
+  binderhub_url: ""
+  colab_url: ""
+  thebe: false
+
+sphinx:
+  config:
+    html_show_copyright: false
