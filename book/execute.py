@@ -22,8 +22,9 @@ import bookutils  # noqa: E402
 import make_chapters  # noqa: E402
 
 KERNELSPEC = {"display_name": "Python 3 (ipykernel)", "language": "python", "name": "python3"}
-# Passed to the kernel's command line: PNG figures only, whatever the user's IPython config says.
-KERNEL_ARGS = ["--InlineBackend.figure_formats=png"]
+# Passed to the kernel's command line: PNG figures only, whatever the user's IPython config says;
+# and no start-up chatter from the kernel application (e.g. ipykernel's TCP-encryption notice).
+KERNEL_ARGS = ["--InlineBackend.figure_formats=png", "--IPKernelApp.log_level=ERROR"]
 
 
 def select(paths, wanted):

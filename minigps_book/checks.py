@@ -23,7 +23,7 @@ In a check cell::
 import copy
 import dataclasses
 import os
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 

@@ -9,7 +9,6 @@
 
 Quick run without the notebooks and the HTML build: pytest -k "not nbval and not html".
 """
-import dataclasses
 import json
 import os
 import shutil
@@ -18,7 +17,6 @@ import sys
 import time
 from pathlib import Path
 
-import nbformat
 import numpy as np
 import pytest
 from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook, new_output
