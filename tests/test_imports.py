@@ -10,8 +10,11 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 MODULES = ["minigps"] + sorted(
     f"minigps.{p.stem}" for p in (ROOT / "minigps").glob("*.py") if p.stem != "__init__")
 
+# NumPy itself (with the submodules minigps uses) is loaded first, so that what NumPy brings along
+# (its Cython runtime, for instance) is not counted against minigps.
 PROBE = """
 import json, sys
+import numpy, numpy.linalg, numpy.random
 before = set(sys.modules)
 import {module}
 loaded = sorted({{m.split('.')[0] for m in set(sys.modules) - before}})

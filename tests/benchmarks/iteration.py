@@ -1,0 +1,78 @@
+"""Time one learning iteration at the 7-DoF arm's sizes and print the figures.
+
+dX = 39 (7 q, 7 qdot, 3 points x 3 velocities, 3 points x 3 errors, 7 previous torques),
+dU = 7, T = 100, N = 5 samples per condition, 4 conditions, GMM prior over the last 20
+trajectories. The samples come from a random time-varying linear system with two modes (a
+stand-in for free space and contact), so the numbers measure computation only.
+
+Run: python tests/benchmarks/iteration.py     (last line: iteration_s=<s> eta_passes_median=<n>)
+"""
+import time
+
+import numpy as np
+
+from minigps import cost as costs
+from minigps import dynamics
+from minigps.kl_update import kl_update
+from minigps.linear_gaussian import LinearGaussianController
+from minigps.marginals import expected_cost, forward
+
+dX, dU, T, N, CONDITIONS, HISTORY = 39, 7, 100, 5, 4, 20
+
+
+class Env:
+    dX, dU, T, dt = dX, dU, T, 0.05
+    index = {"q": slice(0, 7), "qdot": slice(7, 14), "point_vel": slice(14, 23), "point_err": slice(23, 32),
+             "prev_u": slice(32, 39)}
+
+
+def make_data(rng, n):
+    """n rollouts of a random two-mode linear system under a random linear-Gaussian controller."""
+    A = [np.eye(dX) + 0.02 * rng.standard_normal((dX, dX)) for _ in range(2)]
+    B = [0.05 * rng.standard_normal((dX, dU)) for _ in range(2)]
+    K = 0.01 * rng.standard_normal((dU, dX))
+    X, U = np.empty((n, T, dX)), np.empty((n, T, dU))
+    x = 0.1 * rng.standard_normal((n, dX))
+    for t in range(T):
+        u = x @ K.T + rng.standard_normal((n, dU))
+        X[:, t], U[:, t] = x, u
+        mode = (t > T // 2)
+        x = x @ A[mode].T + u @ B[mode].T + 0.01 * rng.standard_normal((n, dX))
+    return X, U
+
+
+def main():
+    rng = np.random.default_rng(0)
+    env = Env()
+    cost = costs.manipulation_cost(env)
+    prev = LinearGaussianController.constant(T, np.zeros((dU, dX)), np.zeros(dU), np.eye(dU))
+    times = {"gmm_prior": [], "dynamics_fit": [], "cost_expand": [], "kl_update": []}
+    passes = []
+    for cond in range(CONDITIONS):
+        X_hist, U_hist = make_data(rng, HISTORY)
+        X, U = X_hist[-N:], U_hist[-N:]
+        t0 = time.perf_counter()
+        prior = dynamics.fit_prior(X_hist, U_hist, rng)
+        t1 = time.perf_counter()
+        dyn = dynamics.fit_dynamics(X, U, prior)
+        t2 = time.perf_counter()
+        q = costs.expand(cost, X, U)
+        t3 = time.perf_counter()
+        new, info = kl_update(prev, dyn, q, epsilon=0.2 * T)
+        expected_cost(*forward(new, dyn), q)
+        t4 = time.perf_counter()
+        for key, dt in zip(times, (t1 - t0, t2 - t1, t3 - t2, t4 - t3)):
+            times[key].append(dt)
+        passes.append(info.passes)
+        print(f"condition {cond}: gmm_prior {t1 - t0:.3f} s, dynamics_fit {t2 - t1:.3f} s, cost_expand {t3 - t2:.3f} s, "
+              f"kl_update {t4 - t3:.3f} s ({info.passes} backward passes, KL {info.kl:.2f} for epsilon {info.epsilon:.1f}), "
+              f"total {t4 - t0:.3f} s")
+    total = sum(sum(v) for v in times.values())
+    for key, v in times.items():
+        print(f"{key}: mean {np.mean(v):.3f} s per condition")
+    print(f"one condition's iteration: {total / CONDITIONS:.3f} s (target < 0.5 s); all four: {total:.3f} s (target < 2 s)")
+    print(f"iteration_s={total:.3f} eta_passes_median={np.median(passes):g}")
+
+
+if __name__ == "__main__":
+    main()
