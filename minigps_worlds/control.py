@@ -26,11 +26,13 @@ class KinematicBaseline:
     env: an ``InsertionEnv``; condition: int; above: height (m) of the point above the target
     where the straight descent starts (paper: 5 cm); t_approach, t_descend: durations (s) of the
     move to that point and of the descent (each with smoothstep timing; the rest of the horizon
-    holds the target); omega (rad/s), zeta: PD bandwidth and damping ratio, gains scaled by the
-    diagonal of the joint-space inertia at the target, Kp = M_ii omega^2, Kd = 2 zeta omega M_ii;
+    holds the target); omega (rad/s), zeta: PD bandwidth and damping ratio, with gain matrices
+    scaled by the joint-space inertia at the target, Kp = M omega^2, Kd = 2 zeta omega M (n, n)
+    (every mode of the arm gets the same bandwidth; scaling by diag(M) alone over-damps the light
+    elbow-wrist mode, which then oscillates at the 20 Hz hold rate);
     tilt: an orientation error (rad) of the whole path, to show a misaligned insertion jamming.
 
-    Attributes: tip_path (T, 2) m, q_ref (T, n) rad, qdot_ref (T, n) rad/s, kp, kd (n,).
+    Attributes: tip_path (T, 2) m, q_ref (T, n) rad, qdot_ref (T, n) rad/s, kp, kd (n, n).
     ``act(t, x) -> u (n,)``: u = Kp (q_ref - q) + Kd (qdot_ref - qdot) + c qdot_ref (the joint
     damping c fed forward), clipped to the torque limits.
     """
@@ -54,8 +56,8 @@ class KinematicBaseline:
         self.q_ref = np.array([arm.ik(p, angle, env.scene.tip_local, elbow=-1) for p in self.tip_path])
         self.qdot_ref = np.gradient(self.q_ref, dt, axis=0)
         self.qdot_ref[-1] = 0.0
-        Mdiag = np.diag(arm.mass_matrix(self.q_ref[-1]))
-        self.kp, self.kd = Mdiag * omega**2, 2 * zeta * omega * Mdiag
+        M = arm.mass_matrix(self.q_ref[-1])
+        self.kp, self.kd = M * omega**2, 2 * zeta * omega * M
         self._c = np.asarray(arm.damping, dtype=float)
         self._lim = np.asarray(arm.torque_limit, dtype=float)
 
@@ -64,7 +66,7 @@ class KinematicBaseline:
         x = np.asarray(x, dtype=float)
         t = min(int(t), len(self.q_ref) - 1)
         q, qd = x[self.env.index["q"]], x[self.env.index["qdot"]]
-        u = self.kp * (self.q_ref[t] - q) + self.kd * (self.qdot_ref[t] - qd) + self._c * self.qdot_ref[t]
+        u = self.kp @ (self.q_ref[t] - q) + self.kd @ (self.qdot_ref[t] - qd) + self._c * self.qdot_ref[t]
         return np.clip(u, -self._lim, self._lim)
 
 

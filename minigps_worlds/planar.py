@@ -114,18 +114,23 @@ class Frame:
 # --------------------------------------------------------------------------------------------
 # The arm
 
-def default_arm(object_mass, object_com, object_moment, wrist=0.05):
+def default_arm(object_mass, object_com, object_moment, wrist=0.05, armature=(0.05, 0.03, 0.04),
+                damping=(2.0, 1.0, 0.5), torque_limit=(6.0, 3.0, 1.0)):
     """The 3-link arm all tasks use, with the held object's mass folded into the last link.
 
     Links 0.30, 0.25 and ``wrist`` m long (the object is welded at the end of the wrist link);
-    link masses 1.5, 1.0, 0.4 kg as uniform rods, plus rotor (armature) inertia 0.05, 0.03, 0.01
-    kg m^2; joint damping 2.0, 1.0, 0.2 N m s/rad; torque limits 6, 3, 1 N m; joint limits
-    q1 in [-1.5, 2.0], q2 in [-2.8, -0.05] (one-sided, elbow up, like the PR2's elbow),
-    q3 in [-2.8, 1.5] rad. object_com: (2,) in the wrist link's frame; object_moment about it.
+    link masses 1.5, 1.0, 0.4 kg as uniform rods, plus rotor (armature) inertia ``armature``
+    (0.05, 0.03, 0.04 kg m^2); joint damping ``damping`` (2.0, 1.0, 0.5 N m s/rad); torque limits
+    ``torque_limit`` (6, 3, 1 N m); joint limits q1 in [-1.5, 2.0], q2 in [-2.8, -0.05]
+    (one-sided, elbow up, like the PR2's elbow), q3 in [-2.8, 1.5] rad. object_com: (2,) in the
+    wrist link's frame; object_moment (kg m^2) about it.
+
+    The wrist's armature and damping keep it from being the cheapest joint to move: with a bare
+    0.4 kg wrist (0.01 kg m^2) the learner's torque noise spun the object and it wedged in the slot.
+    Time constants M_ii / c_i are 0.1-0.16 s, so the arm is well damped at the 20 Hz control rate.
     """
     L = (0.30, 0.25, wrist)
     m = (1.5, 1.0, 0.4)
-    armature = (0.05, 0.03, 0.01)
     coms = [np.array([l / 2, 0.0]) for l in L]
     moments = [mi * li**2 / 12 + a for mi, li, a in zip(m, L, armature)]
     # fold the object into link 3
@@ -134,8 +139,8 @@ def default_arm(object_mass, object_com, object_moment, wrist=0.05):
     I3 = (moments[2] + m[2] * np.sum((coms[2] - c3) ** 2)
           + object_moment + object_mass * np.sum((np.asarray(object_com) - c3) ** 2))
     return PlanarArm(lengths=L, masses=(m[0], m[1], m3), coms=(tuple(coms[0]), tuple(coms[1]), tuple(c3)),
-                     moments=(moments[0], moments[1], I3), damping=(2.0, 1.0, 0.2),
-                     torque_limit=(6.0, 3.0, 1.0), q_min=(-1.5, -2.8, -2.8), q_max=(2.0, -0.05, 1.5))
+                     moments=(moments[0], moments[1], I3), damping=tuple(damping),
+                     torque_limit=tuple(torque_limit), q_min=(-1.5, -2.8, -2.8), q_max=(2.0, -0.05, 1.5))
 
 
 # --------------------------------------------------------------------------------------------
@@ -429,22 +434,24 @@ class PegInSlot(InsertionEnv):
     (1.5 cm per side) at ``chamfer_angle`` rad from the horizontal (45 deg). The fixture frame's
     origin (the condition's target position) is the centre of the slot floor, where the peg's
     tip goes. Points (3, like the paper's non-symmetric objects): the two tip corners and the centre
-    of the peg's top. Peg friction 0.3 (smooth plastic); mass 0.15 kg.
+    of the peg's top. Peg friction 0.5; mass 0.15 kg.
 
     Parameters shared by the tasks: targets: list of (x, y) target positions (default one,
     (0.40, -0.20)); perturbation: std ("gaussian") or radius ("radius") of the fixture
     displacement in m (e.g. ``2 * CM``); perturbation_axes: "lateral" (along x only, the
     2D analogue of moving the fixture on the table) or "planar"; start_offset: tip start relative
-    to the nominal target (default (-3, 8) cm) or start_position (absolute, shared by all
+    to the nominal target (default (-2, 7) cm) or start_position (absolute, shared by all
     conditions); T (60 steps = 3 s), dt (0.05 s), substeps (20); tolerance: success radius per point
-    (0.5 cm); iterations: Chipmunk solver iterations (20).
+    (0.5 cm); iterations: Chipmunk solver iterations (20); arm_options: dict of overrides for
+    ``default_arm`` (armature, damping, torque_limit).
     """
 
     def __init__(self, targets=None, perturbation=0.0, perturbation_mode="gaussian",
-                 perturbation_axes="lateral", start_offset=(-3 * CM, 8 * CM), start_position=None,
-                 T=60, dt=0.05, substeps=20, tolerance=0.5 * CM, friction=0.3, iterations=20,
+                 perturbation_axes="lateral", start_offset=(-2 * CM, 7 * CM), start_position=None,
+                 T=60, dt=0.05, substeps=20, tolerance=0.5 * CM, friction=0.5, iterations=20,
                  peg_width=2 * CM, peg_length=6 * CM, peg_mass=0.15, clearance=0.04,
-                 slot_depth=4 * CM, chamfer=1.5 * CM, chamfer_angle=np.pi / 4, wall_width=5 * CM):
+                 slot_depth=4 * CM, chamfer=1.5 * CM, chamfer_angle=np.pi / 4, wall_width=5 * CM,
+                 arm_options=None):
         w, lp = _validate.positive("peg_width", peg_width), _validate.positive("peg_length", peg_length)
         clearance = _validate.positive("clearance", clearance, allow_zero=True)
         chamfer = _validate.positive("chamfer", chamfer, allow_zero=True)
@@ -459,7 +466,7 @@ class PegInSlot(InsertionEnv):
         wrist = 0.05
         peg = box(wrist, wrist + lp, -w / 2, w / 2)
         m, com, I = _poly_mass([peg], _validate.positive("peg_mass", peg_mass) / (w * lp))
-        arm = default_arm(m, com, I, wrist=wrist)
+        arm = default_arm(m, com, I, wrist=wrist, **(arm_options or {}))
         g, ww, ch = self.slot_width / 2, wall_width, chamfer * np.tan(chamfer_angle)
         right = Poly(np.array([[g, 0], [g + ww, 0], [g + ww, depth], [g + chamfer, depth], [g, depth - ch]]))
         left = Poly(right.vertices[::-1] * [-1, 1])
@@ -489,10 +496,10 @@ class RingOnPost(InsertionEnv):
     """
 
     def __init__(self, targets=None, perturbation=0.0, perturbation_mode="gaussian",
-                 perturbation_axes="lateral", start_offset=(-3 * CM, 8 * CM), start_position=None,
+                 perturbation_axes="lateral", start_offset=(-2 * CM, 7 * CM), start_position=None,
                  T=60, dt=0.05, substeps=20, tolerance=0.5 * CM, friction=0.8, iterations=20,
                  post_width=2 * CM, post_height=3.5 * CM, clearance=0.04, leg_thickness=0.6 * CM,
-                 leg_length=4 * CM, bar_thickness=0.8 * CM, ring_mass=0.15):
+                 leg_length=4 * CM, bar_thickness=0.8 * CM, ring_mass=0.15, arm_options=None):
         pw = _validate.positive("post_width", post_width)
         ph = _validate.positive("post_height", post_height)
         clearance = _validate.positive("clearance", clearance, allow_zero=True)
@@ -512,7 +519,7 @@ class RingOnPost(InsertionEnv):
         parts = [bar, leg_l, leg_r]
         area = (2 * g + 2 * tl) * tb + 2 * tl * ll
         m, com, I = _poly_mass(parts, _validate.positive("ring_mass", ring_mass) / area)
-        arm = default_arm(m, com, I, wrist=wrist)
+        arm = default_arm(m, com, I, wrist=wrist, **(arm_options or {}))
         floor = box(-6 * CM, 6 * CM, -1 * CM, 0.0)
         post = box(-pw / 2, pw / 2, 0.0, ph - pw / 2)
         cap = Circle(np.array([0.0, ph - pw / 2]), pw / 2)
