@@ -134,7 +134,7 @@ class DynamicsPrior:
 
 
 def fit_prior(X, U, rng, max_clusters=20, min_points_per_cluster=40, init=None, strength=1.0,
-              reg=1e-6, max_iter=100, tol=1e-4):
+              reg=1e-6, max_iter=50, tol=1e-3):
     """Fit the GMM prior to the points of trajectories X: (N, T, dX), U: (N, T, dU).
 
     Pass the last ~20 trajectories (several iterations stacked along N, as in the paper's
@@ -142,7 +142,9 @@ def fit_prior(X, U, rng, max_clusters=20, min_points_per_cluster=40, init=None, 
     K = min(max_clusters, N (T-1) // min_points_per_cluster), at least 1 (the authors' 20 and
     40). ``init``, a previous DynamicsPrior (or GMM), warm-starts EM when it has the same K;
     otherwise (while the history is still growing) EM starts cold with k-means++ seeding.
-    The remaining arguments go to ``gmm.fit_gmm``.
+    The remaining arguments go to ``gmm.fit_gmm``; its tolerance here is looser than
+    ``fit_gmm``'s default (1e-3 against 1e-4, and at most 50 EM steps): a prior needs the clusters,
+    not the last 0.1 nats per point, and in D = 85 EM creeps on for 40+ steps (the benchmark).
     """
     X, U = _samples(X, U)
     N, T, dX = X.shape

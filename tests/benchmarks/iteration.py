@@ -41,36 +41,46 @@ def make_data(rng, n):
     return X, U
 
 
+def iteration(cost, X_hist, U_hist, prev, rng, gmm=None, eta=1.0):
+    """One condition's computation: GMM prior, dynamics fit, cost expansion, KL update. Returns timings."""
+    X, U = X_hist[-N:], U_hist[-N:]
+    t0 = time.perf_counter()
+    prior = dynamics.fit_prior(X_hist, U_hist, rng, init=gmm)
+    t1 = time.perf_counter()
+    dyn = dynamics.fit_dynamics(X, U, prior)
+    t2 = time.perf_counter()
+    q = costs.expand(cost, X, U)
+    t3 = time.perf_counter()
+    new, info = kl_update(prev, dyn, q, epsilon=0.2 * T, eta=eta)
+    expected_cost(*forward(new, dyn), q)
+    t4 = time.perf_counter()
+    info.em_iterations = prior.info["iterations"]
+    return dict(gmm_prior=t1 - t0, dynamics_fit=t2 - t1, cost_expand=t3 - t2, kl_update=t4 - t3), prior, new, info
+
+
 def main():
     rng = np.random.default_rng(0)
-    env = Env()
-    cost = costs.manipulation_cost(env)
+    cost = costs.manipulation_cost(Env())
     prev = LinearGaussianController.constant(T, np.zeros((dU, dX)), np.zeros(dU), np.eye(dU))
-    times = {"gmm_prior": [], "dynamics_fit": [], "cost_expand": [], "kl_update": []}
-    passes = []
+    cold, warm, passes = [], [], []
     for cond in range(CONDITIONS):
-        X_hist, U_hist = make_data(rng, HISTORY)
-        X, U = X_hist[-N:], U_hist[-N:]
-        t0 = time.perf_counter()
-        prior = dynamics.fit_prior(X_hist, U_hist, rng)
-        t1 = time.perf_counter()
-        dyn = dynamics.fit_dynamics(X, U, prior)
-        t2 = time.perf_counter()
-        q = costs.expand(cost, X, U)
-        t3 = time.perf_counter()
-        new, info = kl_update(prev, dyn, q, epsilon=0.2 * T)
-        expected_cost(*forward(new, dyn), q)
-        t4 = time.perf_counter()
-        for key, dt in zip(times, (t1 - t0, t2 - t1, t3 - t2, t4 - t3)):
-            times[key].append(dt)
-        passes.append(info.passes)
-        print(f"condition {cond}: gmm_prior {t1 - t0:.3f} s, dynamics_fit {t2 - t1:.3f} s, cost_expand {t3 - t2:.3f} s, "
-              f"kl_update {t4 - t3:.3f} s ({info.passes} backward passes, KL {info.kl:.2f} for epsilon {info.epsilon:.1f}), "
-              f"total {t4 - t0:.3f} s")
-    total = sum(sum(v) for v in times.values())
-    for key, v in times.items():
-        print(f"{key}: mean {np.mean(v):.3f} s per condition")
-    print(f"one condition's iteration: {total / CONDITIONS:.3f} s (target < 0.5 s); all four: {total:.3f} s (target < 2 s)")
+        X_all, U_all = make_data(rng, HISTORY + N)
+        # the first iteration of a run: cold GMM (k-means++ seeding), eta starting at 1
+        t_cold, prior, new, info = iteration(cost, X_all[:HISTORY], U_all[:HISTORY], prev, rng)
+        # a later iteration: N new samples enter the window, GMM and eta warm-started (what train() does)
+        t_warm, _, _, info2 = iteration(cost, X_all[N:], U_all[N:], new, rng, gmm=prior.gmm, eta=info.eta)
+        cold.append(t_cold)
+        warm.append(t_warm)
+        passes += [info.passes, info2.passes]
+        print(f"condition {cond}: cold " + ", ".join(f"{k} {v:.3f}" for k, v in t_cold.items())
+              + f" ({info.passes} passes, {info.em_iterations} EM steps) | warm " + ", ".join(f"{k} {v:.3f}" for k, v in t_warm.items())
+              + f" ({info2.passes} passes, {info2.em_iterations} EM steps, KL {info2.kl:.2f} for epsilon {info2.epsilon:.1f})")
+    for name, rows in (("cold (first iteration)", cold), ("warm (later iterations)", warm)):
+        total = sum(sum(r.values()) for r in rows)
+        parts = ", ".join(f"{k} {np.mean([r[k] for r in rows]):.3f} s" for k in rows[0])
+        print(f"{name}: per condition {parts}; one condition {total / CONDITIONS:.3f} s, all four {total:.3f} s")
+    total = sum(sum(r.values()) for r in warm)
+    print("targets: one condition < 0.5 s, all four < 2 s")
     print(f"iteration_s={total:.3f} eta_passes_median={np.median(passes):g}")
 
 
