@@ -48,7 +48,7 @@ def _patch(shape, R, o, **kw):
 def draw(item, ax=None, view="zoom", env=None, title=None, legend=False):
     """Draw one frame of a world on ``ax`` (a new figure if None); returns ax.
 
-    item: ``Frame`` | env | state x (dX,) with env=; view: "zoom" (the insertion region, 14 x 14 cm
+    item: ``Frame`` | env | state x (dX,) with env=; view: "zoom" (the insertion region, 14 x 17 cm
     around the target) or "scene" (the whole arm).
     """
     import matplotlib.pyplot as plt
@@ -82,7 +82,7 @@ def draw(item, ax=None, view="zoom", env=None, title=None, legend=False):
     if view == "zoom":
         c = f.nominal_origin
         ax.set_xlim(c[0] - 0.07, c[0] + 0.07)
-        ax.set_ylim(c[1] - 0.02, c[1] + 0.12)
+        ax.set_ylim(c[1] - 0.02, c[1] + 0.15)
     elif view == "scene":
         pts = np.vstack([o, f.points, f.fixture_origin[None]])
         lo, hi = pts.min(0) - 0.08, pts.max(0) + 0.08
