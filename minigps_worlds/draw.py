@@ -13,7 +13,7 @@ points small red dots. World units are metres; axes are labelled in cm.
 import numpy as np
 
 from .arm import rot
-from .planar import Circle, Frame, InsertionEnv, Poly
+from .planar import Frame, InsertionEnv, Poly
 
 POINT_COLORS = ("tab:green", "tab:purple", "tab:cyan")
 

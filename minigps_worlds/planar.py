@@ -152,7 +152,8 @@ class InsertionEnv:
     Subclasses set ``self.scene`` (object and fixture geometry, points) before calling
     ``_setup``. See ``PegInSlot`` and ``RingOnPost`` for the parameters.
 
-    Attributes: dX, dU, T, dt (s), substeps, cm (= 0.01 m), index (dict of slices into x),
+    Attributes: dX, dU, T, dt (s), substeps, h (= dt / substeps, s), cm (= 0.01 m), index (dict of
+    slices into x),
     n_points, tolerance (m), conditions ((C, 2) nominal target positions), arm, scene.
     """
 

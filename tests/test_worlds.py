@@ -323,3 +323,27 @@ def test_drawing():
 def test_algorithm_package_never_imports_the_worlds():
     for path in (ROOT / "minigps").glob("*.py"):
         assert "minigps_worlds" not in path.read_text(), path.name
+
+
+def test_animation_smoke():
+    import matplotlib
+    matplotlib.use("Agg")
+    from minigps_worlds import animate
+
+    env = RingOnPost(T=3)
+    r = rollout(env, lambda t, x: np.zeros(3), 0, rng())
+    html = animate(r["frames"]).to_jshtml()
+    assert "<img" in html or "img" in html
+
+
+def test_works_with_the_learning_loop_sampler():
+    """minigps.trajopt.sample (T states, T - 1 steps) runs on the worlds and is seed-deterministic."""
+    from minigps import trajopt
+
+    env = PegInSlot(T=20, perturbation=1 * CM)
+    ctrl = trajopt.initial_controller(env.T, env.dX, env.dU, variance=0.01)
+    X1, U1 = trajopt.sample(env, ctrl, 0, 2, rng(7))
+    X2, U2 = trajopt.sample(env, ctrl, 0, 2, rng(7))
+    assert X1.shape == (2, env.T, env.dX) and U1.shape == (2, env.T, env.dU)
+    np.testing.assert_array_equal(X1, X2)
+    np.testing.assert_array_equal(U1, U2)
