@@ -153,8 +153,8 @@ class InsertionEnv:
     ``_setup``. See ``PegInSlot`` and ``RingOnPost`` for the parameters.
 
     Attributes: dX, dU, T, dt (s), substeps, h (= dt / substeps, s), cm (= 0.01 m), index (dict of
-    slices into x),
-    n_points, tolerance (m), conditions ((C, 2) nominal target positions), arm, scene.
+    slices into x), n_points, tolerance (m), conditions ((C, 2) nominal target positions), arm,
+    scene; after ``reset``: condition, offset (2,) m, target_nominal, target_actual (2,) m, t.
     """
 
     INDEX_KEYS = ("q", "qdot", "point_vel", "point_err", "prev_u")
