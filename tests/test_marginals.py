@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from minigps.linear_gaussian import LinearGaussianController
+from minigps.linear_gaussian import LinearGaussianController, LinearGaussianDynamics
 from minigps.marginals import expected_cost, forward, kl_divergence
 from problems import random_controller, random_cost, random_dynamics, rollouts
 
@@ -84,3 +84,19 @@ def test_controller_validation_names_the_argument():
         LinearGaussianController(K, k, bad)
     with pytest.raises(TypeError, match="rng must be a numpy.random.Generator"):
         LinearGaussianController(K, k, C).act(0, np.zeros(4), rng=0)
+
+
+def test_dynamics_validation_names_the_argument():
+    F, f = np.zeros((3, 4, 6)), np.zeros((3, 4))
+    noise, mu0, S0 = np.repeat(np.eye(4)[None], 3, 0), np.zeros(4), np.eye(4)
+    LinearGaussianDynamics(F, f, noise, mu0, S0)  # valid
+    with pytest.raises(ValueError, match="F must have shape"):
+        LinearGaussianDynamics(np.zeros((3, 4, 4)), f, noise, mu0, S0)
+    bad = noise.copy()
+    bad[2] = -np.eye(4)
+    with pytest.raises(ValueError, match="noise must be positive semi-definite"):
+        LinearGaussianDynamics(F, f, bad, mu0, S0)
+    with pytest.raises(ValueError, match="Sigma0 must be positive semi-definite"):
+        LinearGaussianDynamics(F, f, noise, mu0, -S0)
+    with pytest.raises(ValueError, match="mu0 contains NaN"):
+        LinearGaussianDynamics(F, f, noise, np.full(4, np.inf), S0)
