@@ -124,7 +124,7 @@ class History:
 
 def train(env, cost, controllers, iterations, rng, conditions=None, epsilon=1.0, n_samples=5,
           adaptive_epsilon=True, adaptive_samples=True, eps_min=None, eps_max=None, n_min=2, n_max=20,
-          prior_trajectories=20, max_clusters=20, callback=None):
+          prior_trajectories=20, prior_options=None, callback=None):
     """Learn one linear-Gaussian controller per condition; returns (controllers, History).
 
     env: follows ``Environment``; cost: a ``minigps.cost`` cost; controllers: list of initial
@@ -132,7 +132,8 @@ def train(env, cost, controllers, iterations, rng, conditions=None, epsilon=1.0,
     epsilon: the initial KL step (total over the trajectory); n_samples: the initial N per
     condition. The adaptive rules can be switched off for ablations. eps_min / eps_max default to
     epsilon / 100 and epsilon * 100. The GMM prior is refitted every iteration on the last
-    ``prior_trajectories`` trajectories of that condition (warm-started from the previous GMM).
+    ``prior_trajectories`` trajectories of that condition (warm-started from the previous GMM);
+    ``prior_options`` (a dict) goes to ``minigps.dynamics.fit_prior`` (max_clusters, reg, ...).
     ``callback(iteration, controllers, history)`` runs after each iteration.
     """
     _validate.rng("rng", rng)
@@ -148,20 +149,19 @@ def train(env, cost, controllers, iterations, rng, conditions=None, epsilon=1.0,
     for it in range(int(iterations)):
         for cond, s in zip(conditions, states):
             history.rows.append(_iterate(env, cost, cond, s, it, rng, adaptive_epsilon, adaptive_samples,
-                                         eps_min, eps_max, n_min, n_max, prior_trajectories, max_clusters))
+                                         eps_min, eps_max, n_min, n_max, prior_trajectories, prior_options or {}))
         if callback is not None:
             callback(it, [s.controller for s in states], history)
     return [s.controller for s in states], history
 
 
 def _iterate(env, cost, cond, s, it, rng, adaptive_epsilon, adaptive_samples, eps_min, eps_max, n_min,
-             n_max, prior_trajectories, max_clusters):
+             n_max, prior_trajectories, prior_options):
     n = s.n_samples
     X, U = sample(env, s.controller, cond, n, rng)
     totals = cost(X, U).sum(axis=1)
     s.X, s.U = (s.X + list(X))[-prior_trajectories:], (s.U + list(U))[-prior_trajectories:]
-    s.prior = dynamics_fit.fit_prior(np.array(s.X), np.array(s.U), rng, max_clusters=max_clusters,
-                                     init=None if s.prior is None else s.prior.gmm)
+    s.prior = dynamics_fit.fit_prior(np.array(s.X), np.array(s.U), rng, init=s.prior, **prior_options)
     dyn = dynamics_fit.fit_dynamics(X, U, s.prior)
     q = expand(cost, X, U)
     analytic = float(expected_cost(*forward(s.controller, dyn), q).sum())  # l_k^k
