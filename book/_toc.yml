@@ -6,3 +6,6 @@ parts:
   - caption: Front matter
     chapters:
       - file: notation
+  - caption: "Part I: 2D toy problems"
+    chapters:
+      - file: 03_linear_gaussian
