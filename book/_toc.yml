@@ -8,4 +8,5 @@ parts:
       - file: notation
   - caption: "Part I: 2D toy problems"
     chapters:
+      - file: 01_problem
       - file: 03_linear_gaussian
