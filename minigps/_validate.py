@@ -27,9 +27,12 @@ def array(name, value, shape=None, ndim=None):
 
 def positive(name, value, allow_zero=False):
     """Return ``value`` as a float, checking it is finite and > 0 (or >= 0)."""
-    v = float(value)
+    bound = ">= 0" if allow_zero else "> 0"
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a finite number {bound} (a scalar), got {value!r}") from None
     if not np.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
-        bound = ">= 0" if allow_zero else "> 0"
         raise ValueError(f"{name} must be a finite number {bound}, got {value!r}")
     return v
 

@@ -134,7 +134,7 @@ class DynamicsPrior:
 
 
 def fit_prior(X, U, rng, max_clusters=20, min_points_per_cluster=40, init=None, strength=1.0,
-              reg=1e-6, max_iter=50, tol=1e-3):
+              reg=1e-3, max_iter=50, tol=1e-3):
     """Fit the GMM prior to the points of trajectories X: (N, T, dX), U: (N, T, dU).
 
     Pass the last ~20 trajectories (several iterations stacked along N, as in the paper's
@@ -145,6 +145,11 @@ def fit_prior(X, U, rng, max_clusters=20, min_points_per_cluster=40, init=None, 
     The remaining arguments go to ``gmm.fit_gmm``; its tolerance here is looser than
     ``fit_gmm``'s default (1e-3 against 1e-4, and at most 50 EM steps): a prior needs the clusters,
     not the last 0.1 nats per point, and in D = 85 EM creeps on for 40+ steps (the benchmark).
+    The covariance ridge is larger too (reg = 1e-3 of each dimension's variance, against 1e-6):
+    clusters of ~60 points in D = 37 (the 2D arm) otherwise fit directions that are noise, and
+    the conditioned dynamics came out with spectral radius ~2 where the arm's is ~1, so the
+    model's marginals under the learned controller exploded (measured in the 2D worlds: with
+    1e-6, 3 of 8 learning runs failed; with 1e-3, 0 of 8).
     """
     X, U = _samples(X, U)
     N, T, dX = X.shape

@@ -193,3 +193,8 @@ def test_penalty_and_funnel_shape():
 def test_bad_input_names_the_argument(call, name):
     with pytest.raises(ValueError, match="^" + re.escape(name) + r"\b"):
         call()
+
+
+def test_array_alpha_is_rejected_with_its_name():
+    with pytest.raises(ValueError, match="alpha must be a finite number > 0 \\(a scalar\\)"):
+        mc.penalty(np.ones(3), alpha=np.array([1e-5, 1e-4])[:, None])
