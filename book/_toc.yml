@@ -9,4 +9,6 @@ parts:
   - caption: "Part I: 2D toy problems"
     chapters:
       - file: 01_problem
+      - file: 02_lqr
       - file: 03_linear_gaussian
+      - file: 04_kl_update
