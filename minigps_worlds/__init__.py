@@ -6,6 +6,8 @@ held object, the paper's Section VII tasks in the plane.
 - ``KinematicBaseline`` / ``kinematic_baseline``: the paper's Table I baseline (IK + joint PD on a
   straight path to the nominal target).
 - ``rollout``: one episode with any policy, recording states, torques and drawable frames.
+- ``learn``, ``task_cost``, ``start_controller``, ``successes``: the recipe with which
+  ``minigps.trajopt.train`` learns these tasks (chapters 06-09 and the tests).
 - ``draw``, ``filmstrip``, ``animate``: matplotlib pictures of frames (matplotlib loads on first use).
 
 Units are SI (m, kg, s, rad, N m); ``CM`` = 0.01 m is the paper's perturbation unit. Kept apart
@@ -14,7 +16,9 @@ from the algorithm: ``minigps`` never imports this package. See README.md here f
 from .arm import PlanarArm
 from .control import KinematicBaseline, kinematic_baseline, rollout
 from .draw import animate, draw, filmstrip
+from .learning import learn, start_controller, successes, task_cost
 from .planar import CM, Frame, InsertionEnv, PegInSlot, RingOnPost, Scene
 
 __all__ = ["CM", "Frame", "InsertionEnv", "KinematicBaseline", "PegInSlot", "PlanarArm", "RingOnPost",
-           "Scene", "animate", "draw", "filmstrip", "kinematic_baseline", "rollout"]
+           "Scene", "animate", "draw", "filmstrip", "kinematic_baseline", "learn", "rollout", "start_controller",
+           "successes", "task_cost"]

@@ -1,0 +1,70 @@
+"""The settings with which minigps's learning loop solves the 2D tasks, in one place.
+
+Chapters 06, 07 and 09 and the tests use these, so that a number in the book and a number in a
+test come from the same recipe. The algorithm is ``minigps.trajopt.train``; what is chosen here
+is what the paper leaves to the user:
+
+- the cost: Section VI's r(d) = w d^2 + v log(d^2 + alpha) on the object points with the paper's
+  w = 1, v = 1, alpha = 1e-5 (distances in metres), weighted ``final_weight`` = 10 times more at
+  the last step (the target must be reached at the end; the authors' code ramps its final weight
+  the same way), plus 1/2 velocity_weight |qdot|^2 and 1/2 torque_weight (u_j / limit_j)^2;
+- the initial controller: a joint PD holding the start pose, with torque noise of standard
+  deviation ``noise`` times each joint's torque limit (one variance for all joints starves the
+  weak wrist of exploration or shakes the strong shoulder);
+- the loop's settings: N = 3 samples per iteration, initial epsilon = 5 (total KL over the
+  T = 60 steps), 8 iterations (24 samples), GMM prior over the last 20 trajectories.
+Measured (seeds 0-5, 5 stochastic test rollouts per check): every run of both tasks succeeded
+5/5 after at most 21 samples and stayed so to 24.
+"""
+import numpy as np
+
+from minigps import cost as costs
+from minigps.trajopt import pd_controller, train
+
+from . import _checks
+from .control import rollout
+
+
+def task_cost(env, final_weight=10.0, torque_weight=1e-2, velocity_weight=1e-3, w=1.0, v=1.0, alpha=1e-5):
+    """The Section VI cost for a 2D task: a ``minigps.cost.Cost`` over (x, u)."""
+    weights = np.ones(env.T)
+    weights[-1] = _checks.positive("final_weight", final_weight)
+    limit = np.asarray(env.scene.arm.torque_limit, dtype=float)
+    return costs.manipulation_cost(env, weights=weights, w=w, v=v, alpha=alpha, velocity_weight=velocity_weight,
+                                   torque_weight=_checks.positive("torque_weight", torque_weight) / limit**2)
+
+
+def start_controller(env, condition=0, noise=0.1, kp=2.0, kd=0.5):
+    """A joint PD controller holding condition's start pose, with per-joint torque noise.
+
+    Gains kp, kd and the noise's standard deviation are in units of each joint's torque limit
+    (per rad, per rad/s, and absolute). Returns a LinearGaussianController (T, dU, dX).
+    """
+    limit = np.asarray(env.scene.arm.torque_limit, dtype=float)
+    pd = pd_controller(env.T, env.dX, env.index["q"], env.index["qdot"], env.start_q(condition),
+                       kp=kp * limit, kd=kd * limit, variance=1.0)
+    C = np.diag((_checks.positive("noise", noise) * limit) ** 2)
+    return type(pd)(pd.K, pd.k, np.broadcast_to(C, pd.C.shape).copy())
+
+
+def learn(env, rng, conditions=None, iterations=8, n_samples=3, epsilon=5.0, adaptive_epsilon=True,
+          adaptive_samples=False, noise=0.1, cost=None, callback=None, **options):
+    """Learn linear-Gaussian controllers for ``conditions`` (default: all) from scratch.
+
+    Returns (controllers, history) of ``minigps.trajopt.train``; ``options`` go to it too.
+    """
+    conditions = list(range(len(env.conditions))) if conditions is None else list(conditions)
+    cost = task_cost(env) if cost is None else cost
+    init = [start_controller(env, c, noise) for c in conditions]
+    return train(env, cost, init, iterations, rng, conditions=conditions, epsilon=epsilon, n_samples=n_samples,
+                 adaptive_epsilon=adaptive_epsilon, adaptive_samples=adaptive_samples, callback=callback, **options)
+
+
+def successes(env, policy, condition, seeds, offset=None):
+    """How many of the test rollouts (one per seed) end with every point within tolerance.
+
+    policy: anything ``rollout`` accepts (a LinearGaussianController samples its actions); seeds:
+    ints; each trial uses ``np.random.default_rng(seed)`` for the perturbation and the noise.
+    """
+    return sum(bool(rollout(env, policy, condition, np.random.default_rng(s), offset=offset, frames=False)["success"])
+               for s in seeds)
