@@ -92,7 +92,7 @@ def draw(item, ax=None, view="zoom", env=None, title=None, legend=False):
         raise ValueError(f"view must be 'zoom' or 'scene', got {view!r}")
     from matplotlib.ticker import FuncFormatter
 
-    cm = FuncFormatter(lambda v, _: f"{100 * v:.0f}")
+    cm = FuncFormatter(lambda v, _: f"{round(100 * v, 2):g}")  # ticks in cm, 37.5 shown as 37.5
     ax.xaxis.set_major_formatter(cm)
     ax.yaxis.set_major_formatter(cm)
     ax.set_xlabel("x (cm)")
