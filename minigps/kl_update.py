@@ -1,20 +1,22 @@
 """The KL-constrained LQG update of Section IV-A, with dual gradient descent on eta.
 
-    min_p E_p[l(tau)] - nu H(p(tau))   s.t.   KL(p(tau) || p_hat(tau)) <= epsilon
+    min_p E_p[l(tau)] - sum_t nu_t H(p(u_t|x_t))   s.t.   KL(p(tau) || p_hat(tau)) <= epsilon
 
 The paper's problem is nu = 0. Its Lagrangian E_p[l] + eta (KL - epsilon) has the form of a
 maximum-entropy problem under the modified cost
 
     l~(x, u) = (l(x, u) - eta log p_hat(u|x)) / (eta + nu)        (nu = 0: l/eta - log p_hat),
 
-so one LQR backward pass (``minigps.lqr.backward``) minimises it for a given eta. The dual
+so one LQR backward pass (``minigps.lqr.backward``, with cost l - eta log p_hat and
+temperature eta + nu_t) minimises it for a given eta. The dual
 variable eta is then found by a bracketing search on the monotone function
 eta -> KL(p_eta || p_hat): a secant step in (log eta, log KL) space, kept inside the bracket
 once there is one (Illinois-style regula falsi, with bisection as the fallback).
 
 nu > 0 adds an entropy bonus (nu = 1 is the maximum-entropy problem whose unconstrained answer
 is the max-ent LQR controller N(K, k, Q_uu^-1)); then eta = 0 is allowed, and is returned when
-the unconstrained solution already satisfies the bound.
+the unconstrained solution already satisfies the bound. Guided policy search uses a per-step
+nu_t = lambda_t together with the cost term -lambda_t log pi(u_t|x_t) (``minigps.gps``).
 """
 from dataclasses import dataclass, field
 
@@ -62,12 +64,18 @@ def kl_update(prev, dynamics, cost, epsilon, eta=1.0, nu=0.0, tol=0.1, eta_min=1
     prev: the previous controller p_hat (T, dU, dX); dynamics: LinearGaussianDynamics fitted around
     it; cost: QuadraticCost (T, dZ, dZ) - the task cost plus any extra quadratic terms (guided
     policy search adds its policy term here); epsilon: bound on the total KL over the trajectory;
-    eta: warm start (pass the previous iteration's eta); nu: entropy weight (0 in the paper).
+    eta: warm start (pass the previous iteration's eta); nu: entropy weight, a scalar >= 0 or
+    (T,) (0 in the paper's trajectory optimization; lambda_t in guided policy search).
     """
     if not isinstance(prev, LinearGaussianController):
         raise TypeError(f"prev must be a LinearGaussianController, got {type(prev).__name__}")
     epsilon = _validate.positive("epsilon", epsilon)
-    nu = _validate.positive("nu", nu, allow_zero=True)
+    if np.ndim(nu):
+        nu = _validate.array("nu", nu, (prev.T,))
+        if np.any(nu < 0):
+            raise ValueError("nu must be >= 0 at every step")
+    else:
+        nu = _validate.positive("nu", nu, allow_zero=True)
     tol = _validate.positive("tol", tol)
     eta_min, eta_max = _validate.positive("eta_min", eta_min), _validate.positive("eta_max", eta_max)
     eta = min(max(_validate.positive("eta", eta, allow_zero=True), eta_min), eta_max)
@@ -76,7 +84,7 @@ def kl_update(prev, dynamics, cost, epsilon, eta=1.0, nu=0.0, tol=0.1, eta_min=1
 
     def solve(eta):
         try:
-            new, _ = backward(dynamics, (cost + eta * nll) * (1.0 / (eta + nu)))
+            new, _ = backward(dynamics, cost + eta * nll, temperature=eta + nu)
         except NotPositiveDefiniteError:
             trace.append((eta, np.inf))
             return np.inf
@@ -92,7 +100,7 @@ def kl_update(prev, dynamics, cost, epsilon, eta=1.0, nu=0.0, tol=0.1, eta_min=1
         new, kl = solutions[eta]
         return new, UpdateInfo(eta, kl, epsilon, len(trace), converged, active, trace)
 
-    if nu > 0:  # the unconstrained solution (eta = 0) may already satisfy the bound
+    if np.all(nu > 0):  # the unconstrained solution (eta = 0) may already satisfy the bound
         if solve(0.0) <= epsilon * (1 + tol):
             return finish(0.0, True, active=False)
     lo = hi = None  # (log eta, log(KL/epsilon)) where KL is too large / small enough

@@ -11,13 +11,17 @@ quadratic and satisfy the paper's recursion, here in absolute coordinates:
 
 with K_t = -Q_uu,t^-1 Q_ux,t and k_t = -Q_uu,t^-1 Q_u,t. The linear-Gaussian controller
 N(K_t x_t + k_t, Q_uu,t^-1) solves the maximum-entropy problem min E[l(tau)] - H(p(tau))
-(the paper, citing Levine & Koltun 2013). There is exactly one copy of this recursion in
-minigps: the KL-constrained update and guided policy search change the cost, not the pass.
+(the paper, citing Levine & Koltun 2013). With an entropy weight (temperature) tau_t per step,
+min sum_t E[l_t] - tau_t H(p(u_t|x_t)), the answer is N(K_t x_t + k_t, tau_t Q_uu,t^-1) with the
+same K, k and V (the entropy only adds constants to V). There is exactly one copy of this
+recursion in minigps: the KL-constrained update and guided policy search change the cost and the
+temperature, not the pass.
 """
 from dataclasses import dataclass
 
 import numpy as np
 
+from . import _validate
 from .linear_gaussian import LinearGaussianController, LinearGaussianDynamics
 from .quadratic import QuadraticCost
 
@@ -44,11 +48,12 @@ class ValueFunction:
     Quu: np.ndarray
 
 
-def backward(dynamics, cost):
+def backward(dynamics, cost, temperature=1.0):
     """Solve the LQG problem: returns (LinearGaussianController, ValueFunction).
 
     dynamics: LinearGaussianDynamics with F (T-1, dX, dX+dU); cost: QuadraticCost with
-    C (T, dX+dU, dX+dU). The controller's covariance is Q_uu^-1 (maximum entropy).
+    C (T, dX+dU, dX+dU); temperature: the entropy weight tau_t > 0, a scalar or (T,). The
+    controller's covariance is tau_t Q_uu^-1 (maximum entropy).
     Raises NotPositiveDefiniteError (a ValueError) naming the first failing step.
     """
     if not isinstance(dynamics, LinearGaussianDynamics):
@@ -58,6 +63,10 @@ def backward(dynamics, cost):
     T, dX, dU = dynamics.T, dynamics.dX, dynamics.dU
     if cost.C.shape != (T, dX + dU, dX + dU):
         raise ValueError(f"cost must have C of shape {(T, dX + dU, dX + dU)} to match dynamics, got {cost.C.shape}")
+    tau = np.broadcast_to(_validate.array("temperature", temperature), (T,)) if np.ndim(temperature) else \
+        np.full(T, _validate.positive("temperature", temperature))
+    if np.any(tau <= 0):
+        raise ValueError("temperature must be > 0 at every step")
     x, u = slice(0, dX), slice(dX, dX + dU)
     K, k = np.empty((T, dU, dX)), np.empty((T, dU))
     Vxx, Vx = np.empty((T, dX, dX)), np.empty((T, dX))
@@ -81,5 +90,5 @@ def backward(dynamics, cost):
         V = Qzz[x, x] + Qzz[x, u] @ K[t]
         Vxx[t] = 0.5 * (V + V.T)
         Vx[t] = Qz[x] + Qzz[x, u] @ k[t]
-        Quu_all[t], C[t] = Quu, Quu_inv
+        Quu_all[t], C[t] = Quu, tau[t] * Quu_inv
     return LinearGaussianController(K, k, C), ValueFunction(Vxx, Vx, Quu_all)

@@ -48,6 +48,10 @@ class QuadraticCost:
         return QuadraticCost(self.C + other.C, self.c + other.c, self.c0 + other.c0)
 
     def __mul__(self, scale):
+        """Scale by a number, or step by step by an array of shape (T,)."""
+        if np.ndim(scale):
+            s = _validate.array("scale", scale, (self.T,))
+            return QuadraticCost(s[:, None, None] * self.C, s[:, None] * self.c, s * self.c0)
         s = float(scale)
         if not np.isfinite(s):
             raise ValueError(f"scale must be finite, got {scale!r}")

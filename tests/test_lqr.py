@@ -85,3 +85,24 @@ def test_bad_input_names_the_argument():
         backward("not dynamics", QuadraticCost(np.zeros((10, 6, 6)), np.zeros((10, 6)), np.zeros(10)))
     with pytest.raises(ValueError, match="c0 contains NaN"):
         QuadraticCost(np.zeros((10, 6, 6)), np.zeros((10, 6)), np.full(10, np.nan))
+
+
+def test_temperature_scales_the_covariance_only():
+    """min sum_t E[l_t] - tau_t H: same K, k and value function, covariance tau_t Q_uu^-1."""
+    rng = np.random.default_rng(7)
+    dyn, cost = random_dynamics(rng), random_cost(rng)
+    base, V = backward(dyn, cost)
+    tau = rng.uniform(0.1, 3.0, size=dyn.T)
+    hot, V_hot = backward(dyn, cost, temperature=tau)
+    np.testing.assert_allclose(hot.K, base.K)
+    np.testing.assert_allclose(hot.k, base.k)
+    np.testing.assert_allclose(V_hot.Vxx, V.Vxx)
+    np.testing.assert_allclose(hot.C, tau[:, None, None] * base.C)
+    # the soft objective sum_t E[l_t] - tau_t H(u_t|x_t) is minimal there: perturbing C raises it
+    def soft(c):
+        mu, S = forward(c, dyn)
+        return expected_cost(mu, S, cost).sum() - (0.5 * tau * c.logdet_C).sum()
+    for s in (0.8, 1.25):
+        assert soft(type(hot)(hot.K, hot.k, s * hot.C)) > soft(hot)
+    with pytest.raises(ValueError, match="temperature must be"):
+        backward(dyn, cost, temperature=-1.0)
