@@ -86,8 +86,23 @@ def pd_controller(T, dX, q_index, qdot_index, q_ref, kp, kd, variance, u0=None):
 
 
 @dataclass
+class Settings:
+    """The loop's knobs, shared by ``train`` and ``minigps.gps.train`` (see ``train`` for their meaning)."""
+
+    adaptive_epsilon: bool = True
+    adaptive_samples: bool = True
+    eps_min: float = 0.01
+    eps_max: float = 100.0
+    n_min: int = 2
+    n_max: int = 20
+    prior_trajectories: int = 20
+    prior_options: dict = field(default_factory=dict)
+
+
+@dataclass
 class ConditionState:
-    """What the loop keeps for one condition between iterations."""
+    """What the loop keeps for one condition between iterations (and, in ``fit``, this iteration's
+    samples X, U with their total costs, the fitted dynamics and the cost expansion)."""
 
     controller: LinearGaussianController
     epsilon: float
@@ -97,6 +112,7 @@ class ConditionState:
     U: list = field(default_factory=list)
     prior: object = None
     last: dict = None  # l_{k-1}^{k-1} and the prediction l_{k-1}^k of the previous update
+    fit: dict = None
 
 
 @dataclass
@@ -131,50 +147,72 @@ def train(env, cost, controllers, iterations, rng, conditions=None, epsilon=1.0,
     controllers, one per condition (``conditions`` defaults to 0..len-1); iterations: how many;
     epsilon: the initial KL step (total over the trajectory); n_samples: the initial N per
     condition. The adaptive rules can be switched off for ablations. eps_min / eps_max default to
-    epsilon / 100 and epsilon * 100. The GMM prior is refitted every iteration on the last
-    ``prior_trajectories`` trajectories of that condition (warm-started from the previous GMM);
-    ``prior_options`` (a dict) goes to ``minigps.dynamics.fit_prior`` (max_clusters, reg, ...).
+    epsilon / 100 and epsilon * 100; N stays in [n_min, n_max]. The GMM prior is refitted every
+    iteration on the last ``prior_trajectories`` trajectories of that condition (warm-started
+    from the previous GMM); ``prior_options`` (a dict) goes to ``minigps.dynamics.fit_prior``.
     ``callback(iteration, controllers, history)`` runs after each iteration.
     """
+    settings, states, conditions = setup(controllers, rng, conditions, epsilon, n_samples, adaptive_epsilon,
+                                         adaptive_samples, eps_min, eps_max, n_min, n_max, prior_trajectories,
+                                         prior_options)
+    history = History()
+    for it in range(int(iterations)):
+        for cond, s in zip(conditions, states):
+            fit_condition(env, cost, cond, s, rng, settings)
+            new, info = kl_update(s.controller, s.fit["dynamics"], s.fit["cost"], s.epsilon, eta=s.eta)
+            history.rows.append(finish_condition(env, cond, s, new, info, it, settings))
+        if callback is not None:
+            callback(it, [s.controller for s in states], history)
+    return [s.controller for s in states], history
+
+
+def setup(controllers, rng, conditions, epsilon, n_samples, adaptive_epsilon, adaptive_samples, eps_min, eps_max,
+          n_min, n_max, prior_trajectories, prior_options):
+    """Check the loop's arguments; returns (Settings, [ConditionState], conditions)."""
     _validate.rng("rng", rng)
     controllers = list(controllers)
     conditions = list(range(len(controllers))) if conditions is None else list(conditions)
     if len(conditions) != len(controllers):
         raise ValueError(f"conditions ({len(conditions)}) and controllers ({len(controllers)}) must have the same length")
     epsilon = _validate.positive("epsilon", epsilon)
-    eps_min = epsilon / 100 if eps_min is None else _validate.positive("eps_min", eps_min)
-    eps_max = epsilon * 100 if eps_max is None else _validate.positive("eps_max", eps_max)
-    states = [ConditionState(c, epsilon, int(n_samples)) for c in controllers]
-    history = History()
-    for it in range(int(iterations)):
-        for cond, s in zip(conditions, states):
-            history.rows.append(_iterate(env, cost, cond, s, it, rng, adaptive_epsilon, adaptive_samples,
-                                         eps_min, eps_max, n_min, n_max, prior_trajectories, prior_options or {}))
-        if callback is not None:
-            callback(it, [s.controller for s in states], history)
-    return [s.controller for s in states], history
+    settings = Settings(bool(adaptive_epsilon), bool(adaptive_samples),
+                        epsilon / 100 if eps_min is None else _validate.positive("eps_min", eps_min),
+                        epsilon * 100 if eps_max is None else _validate.positive("eps_max", eps_max),
+                        int(n_min), int(n_max), int(prior_trajectories), dict(prior_options or {}))
+    return settings, [ConditionState(c, epsilon, int(n_samples)) for c in controllers], conditions
 
 
-def _iterate(env, cost, cond, s, it, rng, adaptive_epsilon, adaptive_samples, eps_min, eps_max, n_min,
-             n_max, prior_trajectories, prior_options):
-    n = s.n_samples
-    X, U = sample(env, s.controller, cond, n, rng)
+def fit_condition(env, cost, cond, s, rng, settings):
+    """Steps 1-4 of an iteration for one condition: sample, fit dynamics, expand the cost, adapt epsilon.
+
+    Leaves in ``s.fit`` the samples X (N,T,dX), U, their total costs, the fitted dynamics, the
+    cost expansion (QuadraticCost) and the analytic cost l_k^k of the sampled controller.
+    """
+    X, U = sample(env, s.controller, cond, s.n_samples, rng)
     totals = cost(X, U).sum(axis=1)
-    s.X, s.U = (s.X + list(X))[-prior_trajectories:], (s.U + list(U))[-prior_trajectories:]
-    s.prior = dynamics_fit.fit_prior(np.array(s.X), np.array(s.U), rng, init=s.prior, **prior_options)
+    keep = settings.prior_trajectories
+    s.X, s.U = (s.X + list(X))[-keep:], (s.U + list(U))[-keep:]
+    s.prior = dynamics_fit.fit_prior(np.array(s.X), np.array(s.U), rng, init=s.prior, **settings.prior_options)
     dyn = dynamics_fit.fit_dynamics(X, U, s.prior)
     q = expand(cost, X, U)
     analytic = float(expected_cost(*forward(s.controller, dyn), q).sum())  # l_k^k
-    if adaptive_epsilon and s.last is not None:
-        s.epsilon = adaptive.new_epsilon(s.epsilon, s.last["cost"], s.last["predicted"], analytic, eps_min, eps_max)
-    new, info = kl_update(s.controller, dyn, q, s.epsilon, eta=s.eta)
-    predicted = float(expected_cost(*forward(new, dyn), q).sum())  # l_{k-1}^k at the next iteration
+    if settings.adaptive_epsilon and s.last is not None:
+        s.epsilon = adaptive.new_epsilon(s.epsilon, s.last["cost"], s.last["predicted"], analytic,
+                                         settings.eps_min, settings.eps_max)
+    s.fit = dict(X=X, U=U, totals=totals, dynamics=dyn, cost=q, analytic=analytic)
+
+
+def finish_condition(env, cond, s, new, info, it, settings):
+    """Step 5's bookkeeping: adopt the updated controller, adapt N; returns the History row."""
+    fit, n = s.fit, s.n_samples
+    predicted = float(expected_cost(*forward(new, fit["dynamics"]), fit["cost"]).sum())  # next l_{k-1}^k
+    totals = fit["totals"]
     row = dict(iteration=it, condition=cond, samples=n, mc_cost=float(totals.mean()),
-               mc_std=float(totals.std(ddof=1)) if n > 1 else float("nan"), analytic_cost=analytic,
+               mc_std=float(totals.std(ddof=1)) if n > 1 else float("nan"), analytic_cost=fit["analytic"],
                predicted_cost=predicted, kl=info.kl, epsilon=s.epsilon, eta=info.eta, eta_passes=info.passes)
     if hasattr(env, "index") and "point_err" in env.index:
-        row["final_distance"] = float(np.linalg.norm(X[:, -1, env.index["point_err"]], axis=-1).mean())
-    if adaptive_samples:
-        s.n_samples = adaptive.new_sample_count(n, analytic, totals, n_min, n_max)
-    s.controller, s.eta, s.last = new, info.eta, dict(cost=analytic, predicted=predicted)
+        row["final_distance"] = float(np.linalg.norm(fit["X"][:, -1, env.index["point_err"]], axis=-1).mean())
+    if settings.adaptive_samples:
+        s.n_samples = adaptive.new_sample_count(n, fit["analytic"], totals, settings.n_min, settings.n_max)
+    s.controller, s.eta, s.last = new, info.eta, dict(cost=fit["analytic"], predicted=predicted)
     return row
