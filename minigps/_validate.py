@@ -13,12 +13,15 @@ def array(name, value, shape=None, ndim=None):
     ``shape`` is a tuple whose entries are ints or ``None`` (any size). Raises ``ValueError``
     naming ``name`` when the shape is wrong or an entry is NaN or infinite.
     """
-    a = np.asarray(value, dtype=float)
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an array of numbers, got {value!r}") from None
     if ndim is not None and a.ndim != ndim:
         raise ValueError(f"{name} must have {ndim} dimensions, got shape {a.shape}")
     if shape is not None:
         if a.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, a.shape)):
-            want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
+            want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
             raise ValueError(f"{name} must have shape {want}, got {a.shape}")
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{name} contains NaN or infinite values")

@@ -12,7 +12,7 @@ import inspect
 
 import numpy as np
 
-from . import _checks
+from minigps import _validate as _checks  # the same input checks as the algorithm
 
 
 def _smoothstep(s):

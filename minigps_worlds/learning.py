@@ -21,7 +21,7 @@ import numpy as np
 from minigps import cost as costs
 from minigps.trajopt import pd_controller, train
 
-from . import _checks
+from minigps import _validate as _checks  # the same input checks as the algorithm
 from .control import rollout
 
 

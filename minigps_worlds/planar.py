@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 
-from . import _checks as _validate
+from minigps import _validate
 
 from .arm import PlanarArm, rot
 
