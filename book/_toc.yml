@@ -12,3 +12,5 @@ parts:
       - file: 02_lqr
       - file: 03_linear_gaussian
       - file: 04_kl_update
+      - file: 08_neural_networks
+
