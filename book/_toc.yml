@@ -12,5 +12,5 @@ parts:
       - file: 02_lqr
       - file: 03_linear_gaussian
       - file: 04_kl_update
+      - file: 05_dynamics
       - file: 08_neural_networks
-
