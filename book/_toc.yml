@@ -13,4 +13,5 @@ parts:
       - file: 03_linear_gaussian
       - file: 04_kl_update
       - file: 05_dynamics
+      - file: 07_adaptive
       - file: 08_neural_networks
