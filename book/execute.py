@@ -44,8 +44,11 @@ def select(paths, wanted):
 
 
 def kernel_env():
+    """The kernel's environment: no MPLBACKEND (figures would not be stored) and one BLAS thread
+    unless asked otherwise (on 2 cores, threaded BLAS made the learning loop 3-5x slower)."""
     env = dict(os.environ)
     env.pop("MPLBACKEND", None)
+    env.setdefault("OMP_NUM_THREADS", "1")
     return env
 
 

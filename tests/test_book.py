@@ -41,6 +41,7 @@ def clean_env(**extra):
     env = dict(os.environ)
     env.pop("MPLBACKEND", None)
     env.pop(checks.STRICT_ENV, None)
+    env.setdefault("OMP_NUM_THREADS", "1")  # as book/execute.py: threaded BLAS is slower here
     env.update(extra)
     return env
 

@@ -1,0 +1,7 @@
+"""Test-suite set-up: one BLAS thread (set before NumPy loads), as the notebooks are executed.
+
+On these 2-core machines, OpenBLAS's threads made the learning loop 3-5x slower (small matrices,
+many calls), and the notebooks' subprocesses inherit the setting."""
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
