@@ -13,5 +13,6 @@ parts:
       - file: 03_linear_gaussian
       - file: 04_kl_update
       - file: 05_dynamics
+      - file: 06_trajopt
       - file: 07_adaptive
       - file: 08_neural_networks
