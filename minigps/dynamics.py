@@ -75,10 +75,14 @@ def _moments(P):
 
 
 def _ridge(S, reg):
-    """reg * diag(S), each variance floored at 1e-6 of their mean (1 if all zero): (..., n, n)."""
+    """reg * diag(S), each variance floored at 1e-6 of their mean: (..., n, n).
+
+    Data with no spread at all (e.g. a deterministic reset) keeps a negligible ridge (variances
+    floored at 1e-12 in the data's units) rather than a unit-dependent one: its Gaussian is a
+    point."""
     d = np.diagonal(S, axis1=-2, axis2=-1)
     mean = d.mean(axis=-1, keepdims=True)
-    d = np.maximum(d, np.where(mean > 0, 1e-6 * mean, 1.0))
+    d = np.maximum(d, np.where(mean > 1e-6, 1e-6 * mean, 1e-12))
     return reg * d[..., None] * np.eye(S.shape[-1])
 
 
