@@ -7,11 +7,16 @@ stand-in for free space and contact), so the numbers measure computation only.
 
 Run: python tests/benchmarks/iteration.py     (last line: iteration_s=<s> eta_passes_median=<n>)
 """
+import os
 import time
 
-import numpy as np
+# One BLAS thread, as in the tests and notebooks (set OMP_NUM_THREADS to override): on 2 cores
+# OpenBLAS's threads made this iteration several times slower (small matrices, many calls).
+os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from minigps import cost as costs
+import numpy as np  # noqa: E402
+
+from minigps import cost as costs  # noqa: E402 (after the thread setting)
 from minigps import dynamics
 from minigps.kl_update import kl_update
 from minigps.linear_gaussian import LinearGaussianController
