@@ -16,3 +16,4 @@ parts:
       - file: 06_trajopt
       - file: 07_adaptive
       - file: 08_neural_networks
+      - file: 09_gps
