@@ -1,4 +1,5 @@
-"""Test-suite set-up: one BLAS thread (set before NumPy loads), as the notebooks are executed.
+"""pytest set-up for the whole repository (tests and `pytest --nbval chapters/...` alike): one BLAS
+thread, set before NumPy loads, as book/execute.py runs the notebooks.
 
 On these 2-core machines, OpenBLAS's threads made the learning loop 3-5x slower (small matrices,
 many calls), and the notebooks' subprocesses inherit the setting."""
