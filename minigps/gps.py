@@ -145,7 +145,8 @@ def train(env, cost, controllers, policy, iterations, rng, conditions=None, inne
     controller and time step (Section V-B: 50), added to the real samples' states (0 = real
     samples only). The other arguments are those of ``minigps.trajopt.train``. History rows carry
     ``policy_kl`` (sum over t of the paper's KL) and ``lambda`` (mean over t) as well.
-    ``callback(iteration, gps_state, controllers)`` runs after each iteration.
+    ``callback(iteration, gps_state, controllers)`` runs after each iteration; returning True stops
+    the run there.
     """
     settings, states, conditions = setup(controllers, rng, conditions, epsilon, n_samples, adaptive_epsilon,
                                          adaptive_samples, eps_min, eps_max, n_min, n_max, prior_trajectories,
@@ -168,8 +169,8 @@ def train(env, cost, controllers, policy, iterations, rng, conditions=None, inne
             row.update(policy_kl=float(kl.sum()), **{"lambda": float(gps.lam[i].mean())})
             gps.history.rows.append(row)
             gps.lam[i] += alpha * np.maximum(kl, 0.0)
-        if callback is not None:
-            callback(it, gps, [s.controller for s in states])
+        if callback is not None and callback(it, gps, [s.controller for s in states]) is True:
+            break
     return gps, [s.controller for s in states]
 
 

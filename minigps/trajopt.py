@@ -150,7 +150,8 @@ def train(env, cost, controllers, iterations, rng, conditions=None, epsilon=1.0,
     epsilon / 100 and epsilon * 100; N stays in [n_min, n_max]. The GMM prior is refitted every
     iteration on the last ``prior_trajectories`` trajectories of that condition (warm-started
     from the previous GMM); ``prior_options`` (a dict) goes to ``minigps.dynamics.fit_prior``.
-    ``callback(iteration, controllers, history)`` runs after each iteration.
+    ``callback(iteration, controllers, history)`` runs after each iteration; returning True stops
+    the run there (e.g. once the task is solved).
     """
     settings, states, conditions = setup(controllers, rng, conditions, epsilon, n_samples, adaptive_epsilon,
                                          adaptive_samples, eps_min, eps_max, n_min, n_max, prior_trajectories,
@@ -161,8 +162,8 @@ def train(env, cost, controllers, iterations, rng, conditions=None, epsilon=1.0,
             fit_condition(env, cost, cond, s, rng, settings)
             new, info = kl_update(s.controller, s.fit["dynamics"], s.fit["cost"], s.epsilon, eta=s.eta)
             history.rows.append(finish_condition(env, cond, s, new, info, it, settings))
-        if callback is not None:
-            callback(it, [s.controller for s in states], history)
+        if callback is not None and callback(it, [s.controller for s in states], history) is True:
+            break
     return [s.controller for s in states], history
 
 

@@ -110,3 +110,12 @@ def test_train_rejects_bad_arguments():
         train(env, quadratic_cost(env), init, 1, rng=3)
     with pytest.raises(ValueError, match="variance must be"):
         initial_controller(env.T, env.dX, env.dU, variance=0)
+
+
+def test_a_callback_returning_true_stops_the_run():
+    env = PointMass()
+    init = [initial_controller(env.T, env.dX, env.dU, variance=1.0)]
+    seen = []
+    _, history = train(env, quadratic_cost(env), init, 10, np.random.default_rng(0),
+                       callback=lambda it, controllers, history: seen.append(it) or it == 2)
+    assert seen == [0, 1, 2] and len(history.rows) == 3
