@@ -68,3 +68,14 @@ def rng(name, value):
     if not isinstance(value, np.random.Generator):
         raise TypeError(f"{name} must be a numpy.random.Generator (np.random.default_rng(seed)), got {type(value).__name__}")
     return value
+
+
+def count(name, value, minimum=0):
+    """Return ``value`` as an int >= ``minimum``; bools, non-numbers and non-integral floats are refused."""
+    try:
+        ok = not isinstance(value, bool) and float(value).is_integer() and int(value) >= minimum
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
