@@ -5,10 +5,10 @@ Modules follow the paper: ``lqr``, ``marginals`` and ``kl_update`` (Section IV-A
 ``mlp`` (the policy network) and ``gps`` (Section V, Algorithm 1).
 """
 from . import (adaptive, cost, dynamics, gmm, gps, kl_update, linear_gaussian, lqr, marginals, mlp, quadratic,
-               trajopt)
+               trajopt, validate)
 from .linear_gaussian import LinearGaussianController, LinearGaussianDynamics
 from .quadratic import QuadraticCost
 
 __all__ = ["adaptive", "cost", "dynamics", "gmm", "gps", "kl_update", "linear_gaussian", "lqr", "marginals", "mlp",
-           "quadratic", "trajopt", "LinearGaussianController", "LinearGaussianDynamics", "QuadraticCost"]
+           "quadratic", "trajopt", "validate", "LinearGaussianController", "LinearGaussianDynamics", "QuadraticCost"]
 __version__ = "0.1.0"

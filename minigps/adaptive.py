@@ -23,7 +23,7 @@ sample when they are more than one standard deviation apart, one fewer within ha
 """
 import numpy as np
 
-from . import _validate
+from . import validate
 
 
 def _cost(name, value):
@@ -51,7 +51,7 @@ def step_size_factor(cost_prev_prev, cost_prev_new, cost_new_new, min_factor=0.1
     """
     l_pp, l_pn, l_nn = (_cost(n, c) for n, c in (("cost_prev_prev", cost_prev_prev),
                                                   ("cost_prev_new", cost_prev_new), ("cost_new_new", cost_new_new)))
-    min_factor, max_factor = _validate.positive("min_factor", min_factor), _validate.positive("max_factor", max_factor)
+    min_factor, max_factor = validate.positive("min_factor", min_factor), validate.positive("max_factor", max_factor)
     if min_factor > 1 or max_factor < 1:
         raise ValueError(f"need min_factor <= 1 <= max_factor, got {min_factor} and {max_factor}")
     improvement = l_pp - l_pn                  # I = -b eps
@@ -71,8 +71,8 @@ def new_epsilon(epsilon, cost_prev_prev, cost_prev_new, cost_new_new, eps_min, e
     epsilon > 0 is the bound used at the last update (total trajectory KL); the costs are
     l_{k-1}^{k-1}, l_{k-1}^k, l_k^k as in ``step_size_factor``. Returns a float.
     """
-    epsilon = _validate.positive("epsilon", epsilon)
-    eps_min, eps_max = _validate.positive("eps_min", eps_min), _validate.positive("eps_max", eps_max)
+    epsilon = validate.positive("epsilon", epsilon)
+    eps_min, eps_max = validate.positive("eps_min", eps_min), validate.positive("eps_max", eps_max)
     if eps_min > eps_max:
         raise ValueError(f"eps_min must be <= eps_max, got {eps_min} > {eps_max}")
     factor, _ = step_size_factor(cost_prev_prev, cost_prev_new, cost_new_new, min_factor, max_factor)
@@ -95,7 +95,7 @@ def sample_count_change(analytic_cost, mc_mean, mc_std):
     std = float(mc_std)
     if np.isnan(std):
         return 1
-    _validate.positive("mc_std", std, allow_zero=True)
+    validate.positive("mc_std", std, allow_zero=True)
     return 1 if gap > std else (-1 if gap <= 0.5 * std else 0)
 
 
@@ -116,7 +116,7 @@ def new_sample_count(n, analytic_cost, mc_costs, n_min, n_max):
             raise ValueError(f"mc_costs as a tuple must be (mc_mean, mc_std), got {len(mc_costs)} entries")
         mean, std = mc_costs
     else:
-        c = _validate.array("mc_costs", mc_costs, ndim=1)
+        c = validate.array("mc_costs", mc_costs, ndim=1)
         if c.size == 0:
             raise ValueError("mc_costs must hold at least one rollout cost")
         mean, std = c.mean(), (c.std(ddof=1) if c.size > 1 else np.nan)

@@ -25,13 +25,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _validate
+from . import validate
 from .quadratic import QuadraticCost
 
 
 def _params(w, v, alpha):
-    return (_validate.positive("w", w, allow_zero=True), _validate.positive("v", v, allow_zero=True),
-            _validate.positive("alpha", alpha))
+    return (validate.positive("w", w, allow_zero=True), validate.positive("v", v, allow_zero=True),
+            validate.positive("alpha", alpha))
 
 
 def _r(d2, w, v, alpha):
@@ -46,7 +46,7 @@ def penalty(d2, w=1.0, v=1.0, alpha=1e-5):
     derivatives with respect to d2, r_1 = w + v / (d2 + alpha), r_2 = -v / (d2 + alpha)^2.
     r(0) = v log(alpha): the floor of the funnel.
     """
-    d2 = _validate.array("d2", d2)
+    d2 = validate.array("d2", d2)
     if np.any(d2 < 0):
         raise ValueError("d2 must be >= 0 (it is a squared distance)")
     return _r(d2, *_params(w, v, alpha))
@@ -59,8 +59,8 @@ def funnel(d, alphas=(1e-5, 1e-3, 1e-1), w=1.0, v=1.0):
     r_dd = d^2 r / dd^2 = 2 r_1 + 4 d^2 r_2 = 2 w + 2 v (alpha - d^2) / (d^2 + alpha)^2.
     For w << v / alpha the curvature changes sign near d = sqrt(alpha): concave beyond the floor.
     """
-    d = _validate.array("d", d, ndim=1)
-    alphas = _validate.array("alphas", alphas, ndim=1)
+    d = validate.array("d", d, ndim=1)
+    alphas = validate.array("alphas", alphas, ndim=1)
     rows = [_r(d**2, *_params(w, v, a)) for a in alphas]
     return np.array([r for r, _, _ in rows]), np.array([2 * r1 + 4 * d**2 * r2 for _, r1, r2 in rows])
 
@@ -88,7 +88,7 @@ class PointDistance:
     on = "x"
 
     def __post_init__(self):
-        object.__setattr__(self, "target", _validate.array("target", self.target))
+        object.__setattr__(self, "target", validate.array("target", self.target))
         object.__setattr__(self, "weights", _nonnegative("weights", self.weights))
         for name, value in zip(("w", "v", "alpha"), _params(self.w, self.v, self.alpha)):
             object.__setattr__(self, name, value)
@@ -128,7 +128,7 @@ class QuadraticPenalty:
         if self.on not in ("x", "u"):
             raise ValueError(f"on must be 'x' or 'u', got {self.on!r}")
         object.__setattr__(self, "weight", _nonnegative("weight", self.weight))
-        object.__setattr__(self, "target", _validate.array("target", self.target))
+        object.__setattr__(self, "target", validate.array("target", self.target))
 
     def check(self, T, k):
         _broadcastable("weight", self.weight, [(), (k,), (T, k)])
@@ -144,7 +144,7 @@ class QuadraticPenalty:
 
 
 def _nonnegative(name, value):
-    a = _validate.array(name, value)
+    a = validate.array(name, value)
     if np.any(a < 0):
         raise ValueError(f"{name} must be >= 0")
     return a
@@ -188,7 +188,7 @@ class Cost:
 
     def _z(self, X, U, names):
         """Check X: (..., T, dX), U: (..., T, dU) (exactly 2-D when names are lower case) -> Z."""
-        X, U = _validate.array(names[0], X), _validate.array(names[1], U)
+        X, U = validate.array(names[0], X), validate.array(names[1], U)
         for name, A, d in zip(names, (X, U), (self.dX, self.dU)):
             if A.ndim < 2 or A.shape[-2:] != (self.T, d) or (name.islower() and A.ndim != 2):
                 lead = "" if name.islower() else "..., "
@@ -237,7 +237,7 @@ def expand(cost, X, U):
     X: (N, T, dX), U: (N, T, dU) -> QuadraticCost over z = [x; u] in absolute coordinates, with
     l_zz = [[l_xx, l_ux^T], [l_ux, l_uu]] (the local cost model of Section IV-A).
     """
-    X, U = _validate.array("X", X, ndim=3), _validate.array("U", U, ndim=3)
+    X, U = validate.array("X", X, ndim=3), validate.array("U", U, ndim=3)
     if X.shape[:2] != U.shape[:2] or X.shape[0] == 0:
         raise ValueError(f"X and U must hold the same N >= 1 samples of T steps, got {X.shape} and {U.shape}")
     models = []

@@ -45,18 +45,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _validate
+from . import validate
 from .gmm import GMM, _count, fit_gmm, responsibilities
 from .linear_gaussian import LinearGaussianDynamics
 
 
 def _samples(X, U):
     """Check X: (N, T, dX), U: (N, T, dU) with N >= 1, T >= 2."""
-    X = _validate.array("X", X, ndim=3)
+    X = validate.array("X", X, ndim=3)
     N, T, dX = X.shape
     if N < 1 or T < 2 or dX < 1:
         raise ValueError(f"X must have shape (N, T, dX) with N >= 1, T >= 2, dX >= 1, got {X.shape}")
-    U = _validate.array("U", U, (N, T, None))
+    U = validate.array("U", U, (N, T, None))
     if U.shape[2] < 1:
         raise ValueError(f"U must have shape (N, T, dU) with dU >= 1, got {U.shape}")
     return X, U
@@ -130,11 +130,11 @@ class DynamicsPrior:
             raise ValueError(f"gmm must have dimension 2 dX + dU = {2 * dX + dU}, got {self.gmm.D}")
         object.__setattr__(self, "dX", dX)
         object.__setattr__(self, "dU", dU)
-        object.__setattr__(self, "x0_mean", _validate.array("x0_mean", self.x0_mean, (dX,)))
-        x0_cov = _validate.array("x0_cov", self.x0_cov, (dX, dX))
-        _validate.cholesky("x0_cov", x0_cov)
+        object.__setattr__(self, "x0_mean", validate.array("x0_mean", self.x0_mean, (dX,)))
+        x0_cov = validate.array("x0_cov", self.x0_cov, (dX, dX))
+        validate.cholesky("x0_cov", x0_cov)
         object.__setattr__(self, "x0_cov", x0_cov)
-        object.__setattr__(self, "strength", _validate.positive("strength", self.strength))
+        object.__setattr__(self, "strength", validate.positive("strength", self.strength))
 
 
 def fit_prior(X, U, rng, max_clusters=20, min_points_per_cluster=40, init=None, strength=1.0,
@@ -206,10 +206,10 @@ def initial_state(X0, prior=None, reg=1e-6):
     see ``_condition``) is added, so Sigma0 is positive definite even for N = 1 or a
     deterministic reset. Returns mu0: (dX,), Sigma0: (dX, dX).
     """
-    X0 = _validate.array("X0", X0, ndim=2)
+    X0 = validate.array("X0", X0, ndim=2)
     if X0.shape[0] < 1:
         raise ValueError(f"X0 must have shape (N, dX) with N >= 1, got {X0.shape}")
-    reg = _validate.positive("reg", reg)
+    reg = validate.positive("reg", reg)
     mean, cov = _moments(X0)
     if prior is not None:
         if not isinstance(prior, DynamicsPrior):
@@ -240,7 +240,7 @@ def fit_dynamics(X, U, prior=None, reg=1e-6):
     mu0, Sigma0 from ``initial_state`` with the same prior).
     """
     X, U = _samples(X, U)
-    reg = _validate.positive("reg", reg)
+    reg = validate.positive("reg", reg)
     N, _, dX = X.shape
     mean, cov = _moments(_points(X, U))
     if prior is not None:

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _validate
+from . import validate
 
 _LOG_2PI = np.log(2.0 * np.pi)
 
@@ -39,15 +39,15 @@ class GMM:
     covariances: np.ndarray
 
     def __post_init__(self):
-        means = _validate.array("means", self.means, ndim=2)
+        means = validate.array("means", self.means, ndim=2)
         K, D = means.shape
         if K < 1 or D < 1:
             raise ValueError(f"means must have shape (K, D) with K, D >= 1, got {means.shape}")
-        w = _validate.array("weights", self.weights, (K,))
+        w = validate.array("weights", self.weights, (K,))
         if np.any(w < 0) or abs(w.sum() - 1.0) > 1e-6:
             raise ValueError(f"weights must be non-negative and sum to 1, got sum {w.sum():.6g}")
-        covs = _validate.array("covariances", self.covariances, (K, D, D))
-        object.__setattr__(self, "chol", _validate.cholesky("covariances", covs))
+        covs = validate.array("covariances", self.covariances, (K, D, D))
+        object.__setattr__(self, "chol", validate.cholesky("covariances", covs))
         object.__setattr__(self, "weights", w / w.sum())
         object.__setattr__(self, "means", means)
         object.__setattr__(self, "covariances", 0.5 * (covs + np.swapaxes(covs, 1, 2)))
@@ -86,17 +86,17 @@ def _log_joint(gmm, points):
     """log w_k + log N(z_n | mu_k, Sigma_k): (N, K), checking ``points``."""
     if not isinstance(gmm, GMM):
         raise TypeError(f"gmm must be a GMM, got {type(gmm).__name__}")
-    Z = _validate.array("points", points, (None, gmm.D))
+    Z = validate.array("points", points, (None, gmm.D))
     with np.errstate(divide="ignore"):
         return _component_log_pdf(Z, gmm.means, gmm.chol) + np.log(gmm.weights)
 
 
 def log_gaussian(points, mean, cov):
     """log N(z_n | mean, cov) for points: (N, D), mean: (D,), cov: (D, D) SPD -> (N,)."""
-    mean = _validate.array("mean", mean, ndim=1)
-    Z = _validate.array("points", points, (None, mean.shape[0]))
-    cov = _validate.array("cov", cov, (mean.shape[0], mean.shape[0]))
-    return _component_log_pdf(Z, mean[None], _validate.cholesky("cov", cov)[None])[:, 0]
+    mean = validate.array("mean", mean, ndim=1)
+    Z = validate.array("points", points, (None, mean.shape[0]))
+    cov = validate.array("cov", cov, (mean.shape[0], mean.shape[0]))
+    return _component_log_pdf(Z, mean[None], validate.cholesky("cov", cov)[None])[:, 0]
 
 
 def log_density(gmm, points):
@@ -205,17 +205,17 @@ def fit_gmm(points, n_clusters, rng, max_iter=100, tol=1e-4, reg=1e-6, init=None
       normalised coordinates (ll plus the sum of log standard deviations), so that the test
       does not depend on the data's units (|ll'| is roughly 1.4 D for unclustered data).
     """
-    Z = _validate.array("points", points, ndim=2)
+    Z = validate.array("points", points, ndim=2)
     N, D = Z.shape
     if N < 1 or D < 1:
         raise ValueError(f"points must have shape (N, D) with N, D >= 1, got {Z.shape}")
     K = _count("n_clusters", n_clusters, 1)
     if K > N:
         raise ValueError(f"n_clusters ({K}) must not exceed the number of points ({N})")
-    _validate.rng("rng", rng)
+    validate.rng("rng", rng)
     max_iter = _count("max_iter", max_iter, 0)
-    tol = _validate.positive("tol", tol, allow_zero=True)
-    reg = _validate.positive("reg", reg)
+    tol = validate.positive("tol", tol, allow_zero=True)
+    reg = validate.positive("reg", reg)
     if reg < 1e-10:
         raise ValueError(f"reg must be >= 1e-10 (relative to the data variance), got {reg!r}")
 

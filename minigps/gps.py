@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _validate, mlp
+from . import validate, mlp
 from .kl_update import kl_update, neg_log_prob
 from .linear_gaussian import LinearGaussianController
 from .marginals import forward
@@ -75,7 +75,7 @@ class NetworkPolicy:
 
 def synthetic_states(controller, dynamics, n, rng):
     """States drawn from the marginals p(x_t) of ``controller`` under ``dynamics``: (T, n, dX)."""
-    _validate.rng("rng", rng)
+    validate.rng("rng", rng)
     mu, Sigma = forward(controller, dynamics)
     dX = controller.dX
     L = np.linalg.cholesky(Sigma[:, :dX, :dX] + 1e-10 * np.eye(dX))
@@ -151,7 +151,7 @@ def train(env, cost, controllers, policy, iterations, rng, conditions=None, inne
     settings, states, conditions = setup(controllers, rng, conditions, epsilon, n_samples, adaptive_epsilon,
                                          adaptive_samples, eps_min, eps_max, n_min, n_max, prior_trajectories,
                                          prior_options)
-    alpha, lam0 = _validate.positive("alpha", alpha, allow_zero=True), _validate.positive("lam0", lam0)
+    alpha, lam0 = validate.positive("alpha", alpha, allow_zero=True), validate.positive("lam0", lam0)
     T = states[0].controller.T
     gps = GPSState(policy, None, np.full((len(states), T), lam0))
     for it in range(int(iterations)):

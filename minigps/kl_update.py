@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _validate
+from . import validate
 from .linear_gaussian import LinearGaussianController
 from .lqr import NotPositiveDefiniteError, backward
 from .marginals import kl_divergence
@@ -69,16 +69,16 @@ def kl_update(prev, dynamics, cost, epsilon, eta=1.0, nu=0.0, tol=0.1, eta_min=1
     """
     if not isinstance(prev, LinearGaussianController):
         raise TypeError(f"prev must be a LinearGaussianController, got {type(prev).__name__}")
-    epsilon = _validate.positive("epsilon", epsilon)
+    epsilon = validate.positive("epsilon", epsilon)
     if np.ndim(nu):
-        nu = _validate.array("nu", nu, (prev.T,))
+        nu = validate.array("nu", nu, (prev.T,))
         if np.any(nu < 0):
             raise ValueError("nu must be >= 0 at every step")
     else:
-        nu = _validate.positive("nu", nu, allow_zero=True)
-    tol = _validate.positive("tol", tol)
-    eta_min, eta_max = _validate.positive("eta_min", eta_min), _validate.positive("eta_max", eta_max)
-    eta = min(max(_validate.positive("eta", eta, allow_zero=True), eta_min), eta_max)
+        nu = validate.positive("nu", nu, allow_zero=True)
+    tol = validate.positive("tol", tol)
+    eta_min, eta_max = validate.positive("eta_min", eta_min), validate.positive("eta_max", eta_max)
+    eta = min(max(validate.positive("eta", eta, allow_zero=True), eta_min), eta_max)
     nll = neg_log_prob(prev)
     trace, solutions = [], {}
 

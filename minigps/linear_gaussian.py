@@ -21,7 +21,7 @@ from functools import cached_property
 
 import numpy as np
 
-from . import _validate
+from . import validate
 
 
 @dataclass(frozen=True, eq=False)
@@ -37,14 +37,14 @@ class LinearGaussianController:
     C: np.ndarray
 
     def __post_init__(self):
-        K = _validate.array("K", self.K, ndim=3)
+        K = validate.array("K", self.K, ndim=3)
         T, dU, dX = K.shape
-        k = _validate.array("k", self.k, (T, dU))
-        C = _validate.array("C", self.C, (T, dU, dU))
+        k = validate.array("k", self.k, (T, dU))
+        C = validate.array("C", self.C, (T, dU, dU))
         object.__setattr__(self, "K", K)
         object.__setattr__(self, "k", k)
         object.__setattr__(self, "C", 0.5 * (C + np.swapaxes(C, 1, 2)))
-        object.__setattr__(self, "chol_C", _validate.cholesky("C", self.C))
+        object.__setattr__(self, "chol_C", validate.cholesky("C", self.C))
 
     @property
     def T(self):
@@ -77,7 +77,7 @@ class LinearGaussianController:
 
     def act(self, t, x, rng):
         """Sample u_t ~ p(u_t | x_t) with an explicit ``np.random.Generator``: (dU,)."""
-        _validate.rng("rng", rng)
+        validate.rng("rng", rng)
         return self.mean(t, x) + self.chol_C[t] @ rng.standard_normal(self.dU)
 
     @classmethod
@@ -102,14 +102,14 @@ class LinearGaussianDynamics:
     Sigma0: np.ndarray
 
     def __post_init__(self):
-        F = _validate.array("F", self.F, ndim=3)
+        F = validate.array("F", self.F, ndim=3)
         Tm1, dX, dXU = F.shape
         if dXU <= dX:
             raise ValueError(f"F must have shape (T-1, dX, dX+dU) with dU >= 1, got {F.shape}")
-        f = _validate.array("f", self.f, (Tm1, dX))
-        noise = _validate.array("noise", self.noise, (Tm1, dX, dX))
-        mu0 = _validate.array("mu0", self.mu0, (dX,))
-        Sigma0 = _validate.array("Sigma0", self.Sigma0, (dX, dX))
+        f = validate.array("f", self.f, (Tm1, dX))
+        noise = validate.array("noise", self.noise, (Tm1, dX, dX))
+        mu0 = validate.array("mu0", self.mu0, (dX,))
+        Sigma0 = validate.array("Sigma0", self.Sigma0, (dX, dX))
         for name, S in (("noise", noise), ("Sigma0", Sigma0)):
             S = 0.5 * (S + np.swapaxes(S, -1, -2))
             scale = 1e-9 * (1.0 + np.abs(S).max(initial=0.0))
@@ -137,7 +137,7 @@ class LinearGaussianDynamics:
         mean = self.F[t] @ np.concatenate([x, u]) + self.f[t]
         if rng is None:
             return mean
-        _validate.rng("rng", rng)
+        validate.rng("rng", rng)
         return rng.multivariate_normal(mean, self.noise[t], method="eigh")
 
     @classmethod

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _validate
+from . import validate
 from .linear_gaussian import LinearGaussianController, LinearGaussianDynamics
 from .quadratic import QuadraticCost
 
@@ -63,8 +63,8 @@ def backward(dynamics, cost, temperature=1.0):
     T, dX, dU = dynamics.T, dynamics.dX, dynamics.dU
     if cost.C.shape != (T, dX + dU, dX + dU):
         raise ValueError(f"cost must have C of shape {(T, dX + dU, dX + dU)} to match dynamics, got {cost.C.shape}")
-    tau = np.broadcast_to(_validate.array("temperature", temperature), (T,)) if np.ndim(temperature) else \
-        np.full(T, _validate.positive("temperature", temperature))
+    tau = np.broadcast_to(validate.array("temperature", temperature), (T,)) if np.ndim(temperature) else \
+        np.full(T, validate.positive("temperature", temperature))
     if np.any(tau <= 0):
         raise ValueError("temperature must be > 0 at every step")
     x, u = slice(0, dX), slice(dX, dX + dU)

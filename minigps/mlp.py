@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _validate
+from . import validate
 
 ACTIVATIONS = ("softplus", "relu", "linear")
 STD_FLOOR = 1e-3
@@ -67,14 +67,14 @@ class Network:
     def __post_init__(self):
         if self.activation not in ACTIVATIONS:
             raise ValueError(f"activation must be one of {ACTIVATIONS}, got {self.activation!r}")
-        x_mean = _validate.array("x_mean", self.x_mean, ndim=1)
-        x_std = _validate.array("x_std", self.x_std, x_mean.shape)
+        x_mean = validate.array("x_mean", self.x_mean, ndim=1)
+        x_std = validate.array("x_std", self.x_std, x_mean.shape)
         if np.any(x_std <= 0):
             raise ValueError("x_std must be > 0")
         params, d = [], x_mean.shape[0]
         for l, (W, b) in enumerate(self.params):
-            W = _validate.array(f"params[{l}] weight", W, (d, None))
-            params.append((W, _validate.array(f"params[{l}] bias", b, (W.shape[1],))))
+            W = validate.array(f"params[{l}] weight", W, (d, None))
+            params.append((W, validate.array(f"params[{l}] bias", b, (W.shape[1],))))
             d = W.shape[1]
         if not params or d < 1:
             raise ValueError("params must hold at least the output layer, with dOut >= 1")
@@ -97,10 +97,10 @@ class Network:
 
 def whitening(X, std_floor=STD_FLOOR):
     """Per-dimension mean and std of inputs X: (N, dIn), the std floored at ``std_floor``: two (dIn,)."""
-    X = _validate.array("X", X, ndim=2)
+    X = validate.array("X", X, ndim=2)
     if X.shape[0] < 1:
         raise ValueError("X must hold at least one sample")
-    return X.mean(axis=0), np.maximum(X.std(axis=0), _validate.positive("std_floor", std_floor))
+    return X.mean(axis=0), np.maximum(X.std(axis=0), validate.positive("std_floor", std_floor))
 
 
 def init(dIn, dOut, rng, hidden=(40, 40), activation="softplus", X=None, U=None, std_floor=STD_FLOOR):
@@ -112,15 +112,15 @@ def init(dIn, dOut, rng, hidden=(40, 40), activation="softplus", X=None, U=None,
     Biases are zero, except that the output bias is the mean of U: (N, dOut) when given. Whitening
     comes from X: (N, dIn) when given, otherwise it is the identity (mean 0, std 1).
     """
-    _validate.rng("rng", rng)
+    validate.rng("rng", rng)
     sizes = [_count("dIn", dIn, 1)] + [_count(f"hidden[{i}]", h, 1) for i, h in enumerate(hidden)]
     sizes.append(_count("dOut", dOut, 1))
     mean, std = ((np.zeros(sizes[0]), np.ones(sizes[0])) if X is None
-                 else whitening(_validate.array("X", X, (None, sizes[0])), std_floor))
+                 else whitening(validate.array("X", X, (None, sizes[0])), std_floor))
     gains = [2.0] * (len(sizes) - 2) + [0.01]
     params = [(rng.standard_normal((a, b)) * np.sqrt(g / a), np.zeros(b)) for a, b, g in zip(sizes, sizes[1:], gains)]
     if U is not None:
-        params[-1] = (params[-1][0], _validate.array("U", U, (None, sizes[-1])).mean(axis=0))
+        params[-1] = (params[-1][0], validate.array("U", U, (None, sizes[-1])).mean(axis=0))
     return Network(tuple(params), mean, std, activation)
 
 
@@ -130,7 +130,7 @@ def rewhiten(net, X, std_floor=STD_FLOOR):
     For warm starts when the training set changes between GPS iterations: with new statistics
     (m', s'), W_0' = diag(s'/s) W_0 and b_0' = b_0 + ((m' - m)/s) W_0 give the same first layer.
     """
-    mean, std = whitening(_validate.array("X", X, (None, net.dIn)), std_floor)
+    mean, std = whitening(validate.array("X", X, (None, net.dIn)), std_floor)
     W, b = net.params[0]
     first = ((std / net.x_std)[:, None] * W, b + ((mean - net.x_mean) / net.x_std) @ W)
     return Network((first,) + net.params[1:], mean, std, net.activation)
@@ -161,10 +161,10 @@ def _backward(params, net, cache, dY):
 
 
 def _inputs(net, X):
-    X = _validate.array("X", X)
+    X = validate.array("X", X)
     if X.ndim == 1:
-        return _validate.array("X", X[None], (1, net.dIn)), True
-    return _validate.array("X", X, (None, net.dIn)), False
+        return validate.array("X", X[None], (1, net.dIn)), True
+    return validate.array("X", X, (None, net.dIn)), False
 
 
 def forward(net, X):
@@ -176,24 +176,24 @@ def forward(net, X):
 
 def forward_cache(net, X):
     """mu(X): (N, dOut) and the cache (hs: inputs of each layer, x_w first; zs: hidden pre-activations)."""
-    return _forward(net.params, net, _validate.array("X", X, (None, net.dIn)))
+    return _forward(net.params, net, validate.array("X", X, (None, net.dIn)))
 
 
 def _data(net, X, U, W):
     """Check X: (N, dIn), U: (N, dOut) and W: None, (N,) >= 0 or (N, dOut, dOut) symmetric PSD."""
-    X = _validate.array("X", X, (None, net.dIn))
+    X = validate.array("X", X, (None, net.dIn))
     N = X.shape[0]
     if N < 1:
         raise ValueError("X must hold at least one sample")
-    U = _validate.array("U", U, (N, net.dOut))
+    U = validate.array("U", U, (N, net.dOut))
     if W is None:
         return X, U, None
-    W = _validate.array("W", W)
+    W = validate.array("W", W)
     if W.shape == (N,):
         if np.any(W < 0):
             raise ValueError(f"W must be >= 0 (sample {int(np.argmax(W < 0))} is negative)")
         return X, U, W
-    W = _validate.array("W", W, (N, net.dOut, net.dOut))
+    W = validate.array("W", W, (N, net.dOut, net.dOut))
     if not np.allclose(W, np.swapaxes(W, 1, 2), rtol=1e-8, atol=1e-10 * (1 + np.abs(W).max())):
         raise ValueError("W must be symmetric")
     W = 0.5 * (W + np.swapaxes(W, 1, 2))
@@ -256,11 +256,11 @@ def train(net, X, U, W=None, iterations=3000, batch_size=25, rng=None, lr=1e-3, 
     (iterations,) minibatch losses before each step). Raises ``FloatingPointError`` if the loss
     stops being finite (lower ``lr``).
     """
-    _validate.rng("rng", rng)
+    validate.rng("rng", rng)
     X, U, W = _data(net, X, U, W)
     iterations = _count("iterations", iterations, 0)
     B = min(_count("batch_size", batch_size, 1), len(X))
-    lr, eps = _validate.positive("lr", lr), _validate.positive("eps", eps)
+    lr, eps = validate.positive("lr", lr), validate.positive("eps", eps)
     b1, b2 = (float(b) for b in betas)
     if not (0 <= b1 < 1 and 0 <= b2 < 1):
         raise ValueError(f"betas must lie in [0, 1), got {betas!r}")

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _validate
+from . import validate
 
 
 @dataclass(frozen=True, eq=False)
@@ -24,13 +24,13 @@ class QuadraticCost:
     c0: np.ndarray
 
     def __post_init__(self):
-        C = _validate.array("C", self.C, ndim=3)
+        C = validate.array("C", self.C, ndim=3)
         T, dZ, _ = C.shape
         if C.shape != (T, dZ, dZ):
             raise ValueError(f"C must have shape (T, dZ, dZ), got {C.shape}")
         object.__setattr__(self, "C", 0.5 * (C + np.swapaxes(C, 1, 2)))
-        object.__setattr__(self, "c", _validate.array("c", self.c, (T, dZ)))
-        object.__setattr__(self, "c0", _validate.array("c0", self.c0, (T,)))
+        object.__setattr__(self, "c", validate.array("c", self.c, (T, dZ)))
+        object.__setattr__(self, "c0", validate.array("c0", self.c0, (T,)))
 
     @property
     def T(self):
@@ -50,7 +50,7 @@ class QuadraticCost:
     def __mul__(self, scale):
         """Scale by a number, or step by step by an array of shape (T,)."""
         if np.ndim(scale):
-            s = _validate.array("scale", scale, (self.T,))
+            s = validate.array("scale", scale, (self.T,))
             return QuadraticCost(s[:, None, None] * self.C, s[:, None] * self.c, s * self.c0)
         s = float(scale)
         if not np.isfinite(s):
@@ -60,7 +60,7 @@ class QuadraticCost:
     __rmul__ = __mul__
 
     def __truediv__(self, scale):
-        return self * (1.0 / _validate.positive("scale", scale))
+        return self * (1.0 / validate.positive("scale", scale))
 
     def __call__(self, Z):
         """Evaluate at Z: (..., T, dZ) -> (..., T)."""
@@ -74,11 +74,11 @@ class QuadraticCost:
         z_bar: (T, dZ), l: (T,), l_z: (T, dZ), l_zz: (T, dZ, dZ) give
         l_t(z) ~ l + l_z^T (z - z_bar) + 1/2 (z - z_bar)^T l_zz (z - z_bar).
         """
-        z_bar = _validate.array("z_bar", z_bar, ndim=2)
+        z_bar = validate.array("z_bar", z_bar, ndim=2)
         T, dZ = z_bar.shape
-        l = _validate.array("l", l, (T,))
-        l_z = _validate.array("l_z", l_z, (T, dZ))
-        l_zz = _validate.array("l_zz", l_zz, (T, dZ, dZ))
+        l = validate.array("l", l, (T,))
+        l_z = validate.array("l_z", l_z, (T, dZ))
+        l_zz = validate.array("l_zz", l_zz, (T, dZ, dZ))
         Hz = np.einsum("tij,tj->ti", l_zz, z_bar)
         c = l_z - Hz
         c0 = l - np.einsum("ti,ti->t", l_z, z_bar) + 0.5 * np.einsum("ti,ti->t", z_bar, Hz)

@@ -16,7 +16,7 @@ from typing import Protocol
 
 import numpy as np
 
-from . import _validate, adaptive, dynamics as dynamics_fit
+from . import validate, adaptive, dynamics as dynamics_fit
 from .cost import expand
 from .kl_update import kl_update
 from .linear_gaussian import LinearGaussianController
@@ -40,7 +40,7 @@ class Environment(Protocol):
 
 def sample(env, controller, condition, n, rng):
     """Run ``controller`` n times from ``condition``: X (n, T, dX), U (n, T, dU)."""
-    _validate.rng("rng", rng)
+    validate.rng("rng", rng)
     T = env.T
     X, U = np.empty((n, T, env.dX)), np.empty((n, T, env.dU))
     for j in range(n):
@@ -58,9 +58,9 @@ def initial_controller(T, dX, dU, variance, K=None, k=None):
 
     K: (dU, dX) (default 0), k: (dU,) (default 0), variance > 0: the initial exploration noise.
     """
-    variance = _validate.positive("variance", variance)
-    K = np.zeros((dU, dX)) if K is None else _validate.array("K", K, (dU, dX))
-    k = np.zeros(dU) if k is None else _validate.array("k", k, (dU,))
+    variance = validate.positive("variance", variance)
+    K = np.zeros((dU, dX)) if K is None else validate.array("K", K, (dU, dX))
+    k = np.zeros(dU) if k is None else validate.array("k", k, (dU,))
     return LinearGaussianController.constant(T, K, k, variance * np.eye(dU))
 
 
@@ -75,13 +75,13 @@ def pd_controller(T, dX, q_index, qdot_index, q_ref, kp, kd, variance, u0=None):
     dU = q_i.size
     if v_i.size != dU:
         raise ValueError(f"q_index and qdot_index must select the same number of entries, got {q_i.size} and {v_i.size}")
-    q_ref = _validate.array("q_ref", q_ref, (dU,))
-    kp = np.broadcast_to(_validate.array("kp", kp), (dU,))
-    kd = np.broadcast_to(_validate.array("kd", kd), (dU,))
+    q_ref = validate.array("q_ref", q_ref, (dU,))
+    kp = np.broadcast_to(validate.array("kp", kp), (dU,))
+    kd = np.broadcast_to(validate.array("kd", kd), (dU,))
     K = np.zeros((dU, dX))
     K[np.arange(dU), q_i] = -kp
     K[np.arange(dU), v_i] = -kd
-    k = kp * q_ref + (np.zeros(dU) if u0 is None else _validate.array("u0", u0, (dU,)))
+    k = kp * q_ref + (np.zeros(dU) if u0 is None else validate.array("u0", u0, (dU,)))
     return initial_controller(T, dX, dU, variance, K, k)
 
 
@@ -170,15 +170,15 @@ def train(env, cost, controllers, iterations, rng, conditions=None, epsilon=1.0,
 def setup(controllers, rng, conditions, epsilon, n_samples, adaptive_epsilon, adaptive_samples, eps_min, eps_max,
           n_min, n_max, prior_trajectories, prior_options):
     """Check the loop's arguments; returns (Settings, [ConditionState], conditions)."""
-    _validate.rng("rng", rng)
+    validate.rng("rng", rng)
     controllers = list(controllers)
     conditions = list(range(len(controllers))) if conditions is None else list(conditions)
     if len(conditions) != len(controllers):
         raise ValueError(f"conditions ({len(conditions)}) and controllers ({len(controllers)}) must have the same length")
-    epsilon = _validate.positive("epsilon", epsilon)
+    epsilon = validate.positive("epsilon", epsilon)
     settings = Settings(bool(adaptive_epsilon), bool(adaptive_samples),
-                        epsilon / 100 if eps_min is None else _validate.positive("eps_min", eps_min),
-                        epsilon * 100 if eps_max is None else _validate.positive("eps_max", eps_max),
+                        epsilon / 100 if eps_min is None else validate.positive("eps_min", eps_min),
+                        epsilon * 100 if eps_max is None else validate.positive("eps_max", eps_max),
                         int(n_min), int(n_max), int(prior_trajectories), dict(prior_options or {}))
     return settings, [ConditionState(c, epsilon, int(n_samples)) for c in controllers], conditions
 

@@ -12,7 +12,7 @@ import inspect
 
 import numpy as np
 
-from minigps import _validate as _checks  # the same input checks as the algorithm
+from minigps import validate as _checks  # the public input checks shared with the algorithm
 
 
 def _smoothstep(s):

@@ -21,7 +21,7 @@ import numpy as np
 from minigps import cost as costs
 from minigps.trajopt import pd_controller, train
 
-from minigps import _validate as _checks  # the same input checks as the algorithm
+from minigps import validate as _checks  # the public input checks shared with the algorithm
 from .control import rollout
 
 

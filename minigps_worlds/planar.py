@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 
-from minigps import _validate
+from minigps import validate
 
 from .arm import PlanarArm, rot
 
@@ -167,7 +167,7 @@ class InsertionEnv:
         if targets.ndim != 2 or targets.shape[1] != 2 or len(targets) == 0 or not np.all(np.isfinite(targets)):
             raise ValueError(f"targets must be a non-empty list of (x, y) positions in metres, got {targets!r}")
         self.conditions = targets
-        self.perturbation = _validate.positive("perturbation", perturbation, allow_zero=True)
+        self.perturbation = validate.positive("perturbation", perturbation, allow_zero=True)
         if perturbation_mode not in ("gaussian", "radius"):
             raise ValueError(f"perturbation_mode must be 'gaussian' or 'radius', got {perturbation_mode!r}")
         if perturbation_axes not in ("lateral", "planar"):
@@ -176,13 +176,13 @@ class InsertionEnv:
         self.T = int(T)
         if self.T < 2 or self.T != T:
             raise ValueError(f"T must be an integer >= 2, got {T!r}")
-        self.dt = _validate.positive("dt", dt)
+        self.dt = validate.positive("dt", dt)
         self.substeps = int(substeps)
         if self.substeps < 1 or self.substeps != substeps:
             raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
         self.h = self.dt / self.substeps
-        self.tolerance = _validate.positive("tolerance", tolerance)
-        self.friction = _validate.positive("friction", friction, allow_zero=True)
+        self.tolerance = validate.positive("tolerance", tolerance)
+        self.friction = validate.positive("friction", friction, allow_zero=True)
         self.iterations = int(iterations)
         self.cm = CM
         self.arm = self.scene.arm
@@ -197,8 +197,8 @@ class InsertionEnv:
         self.dX = k
         self.target_angle = -np.pi / 2  # the object points down (-y) when inserted
         if start_position is not None:
-            start_position = _validate.array("start_position", start_position, (2,))
-        self.start_offset = _validate.array("start_offset", start_offset, (2,))
+            start_position = validate.array("start_position", start_position, (2,))
+        self.start_offset = validate.array("start_offset", start_offset, (2,))
         self._start_position = start_position
         # start and target configurations must be reachable and inside the joint limits
         for c in range(len(targets)):
@@ -264,8 +264,8 @@ class InsertionEnv:
         the fixture.
         """
         c = self._check_condition(condition)
-        _validate.rng("rng", rng)
-        offset = self.sample_offset(rng) if offset is None else _validate.array("offset", offset, (2,))
+        validate.rng("rng", rng)
+        offset = self.sample_offset(rng) if offset is None else validate.array("offset", offset, (2,))
         self.condition, self.offset = c, offset
         self.target_nominal = self.conditions[c].copy()
         self.target_actual = self.target_nominal + offset
@@ -281,7 +281,7 @@ class InsertionEnv:
         """Apply torque u: (dU,) N m (clipped to +-arm.torque_limit) for dt seconds; returns x (dX,)."""
         if self._space is None:
             raise RuntimeError("call reset(condition, rng) before step(u)")
-        u = _validate.array("u", u, (self.dU,))
+        u = validate.array("u", u, (self.dU,))
         u = np.clip(u, -self._tau_max, self._tau_max)
         # joint i applies +u_i to link i and -u_i to link i-1
         body_torque = u.copy()
@@ -331,7 +331,7 @@ class InsertionEnv:
         if x is None:
             err = self.points() - self._p_star
         else:
-            x = _validate.array("x", x, (self.dX,))
+            x = validate.array("x", x, (self.dX,))
             err = x[self.index["point_err"]].reshape(-1, 2)
         return err - self.offset
 
@@ -453,10 +453,10 @@ class PegInSlot(InsertionEnv):
                  peg_width=2 * CM, peg_length=6 * CM, peg_mass=0.15, clearance=0.04,
                  slot_depth=4 * CM, chamfer=1.5 * CM, chamfer_angle=np.pi / 4, wall_width=5 * CM,
                  arm_options=None):
-        w, lp = _validate.positive("peg_width", peg_width), _validate.positive("peg_length", peg_length)
-        clearance = _validate.positive("clearance", clearance, allow_zero=True)
-        chamfer = _validate.positive("chamfer", chamfer, allow_zero=True)
-        depth = _validate.positive("slot_depth", slot_depth)
+        w, lp = validate.positive("peg_width", peg_width), validate.positive("peg_length", peg_length)
+        clearance = validate.positive("clearance", clearance, allow_zero=True)
+        chamfer = validate.positive("chamfer", chamfer, allow_zero=True)
+        depth = validate.positive("slot_depth", slot_depth)
         if not 0 < chamfer_angle < np.pi / 2:
             raise ValueError(f"chamfer_angle must be in (0, pi/2) rad, got {chamfer_angle!r}")
         if chamfer * np.tan(chamfer_angle) >= depth:
@@ -466,7 +466,7 @@ class PegInSlot(InsertionEnv):
         self.chamfer, self.chamfer_angle, self.slot_depth = chamfer, chamfer_angle, depth
         wrist = 0.05
         peg = box(wrist, wrist + lp, -w / 2, w / 2)
-        m, com, I = _poly_mass([peg], _validate.positive("peg_mass", peg_mass) / (w * lp))
+        m, com, I = _poly_mass([peg], validate.positive("peg_mass", peg_mass) / (w * lp))
         arm = default_arm(m, com, I, wrist=wrist, **(arm_options or {}))
         g, ww, ch = self.slot_width / 2, wall_width, chamfer * np.tan(chamfer_angle)
         right = Poly(np.array([[g, 0], [g + ww, 0], [g + ww, depth], [g + chamfer, depth], [g, depth - ch]]))
@@ -501,12 +501,12 @@ class RingOnPost(InsertionEnv):
                  T=60, dt=0.05, substeps=20, tolerance=0.5 * CM, friction=0.8, iterations=20,
                  post_width=2 * CM, post_height=3.5 * CM, clearance=0.04, leg_thickness=0.6 * CM,
                  leg_length=4 * CM, bar_thickness=0.8 * CM, ring_mass=0.15, arm_options=None):
-        pw = _validate.positive("post_width", post_width)
-        ph = _validate.positive("post_height", post_height)
-        clearance = _validate.positive("clearance", clearance, allow_zero=True)
-        tl = _validate.positive("leg_thickness", leg_thickness)
-        ll = _validate.positive("leg_length", leg_length)
-        tb = _validate.positive("bar_thickness", bar_thickness)
+        pw = validate.positive("post_width", post_width)
+        ph = validate.positive("post_height", post_height)
+        clearance = validate.positive("clearance", clearance, allow_zero=True)
+        tl = validate.positive("leg_thickness", leg_thickness)
+        ll = validate.positive("leg_length", leg_length)
+        tb = validate.positive("bar_thickness", bar_thickness)
         if ph <= pw / 2:
             raise ValueError("post_height must exceed post_width / 2 (the rounded top)")
         if ll <= ph:
@@ -519,7 +519,7 @@ class RingOnPost(InsertionEnv):
         leg_r = box(wrist + tb, wrist + tb + ll, -g - tl, -g)
         parts = [bar, leg_l, leg_r]
         area = (2 * g + 2 * tl) * tb + 2 * tl * ll
-        m, com, I = _poly_mass(parts, _validate.positive("ring_mass", ring_mass) / area)
+        m, com, I = _poly_mass(parts, validate.positive("ring_mass", ring_mass) / area)
         arm = default_arm(m, com, I, wrist=wrist, **(arm_options or {}))
         floor = box(-6 * CM, 6 * CM, -1 * CM, 0.0)
         post = box(-pw / 2, pw / 2, 0.0, ph - pw / 2)

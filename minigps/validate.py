@@ -1,4 +1,4 @@
-"""Input checks shared by the algorithm modules.
+"""Input checks shared by the algorithm modules and the worlds (public: `minigps.validate`).
 
 Every public function checks what it is given and raises a ``ValueError`` that names the
 offending argument, so that bad input fails where it enters instead of surfacing as a NaN
