@@ -33,8 +33,10 @@ leaves open:
   the directions N samples cannot span (rank <= N - 1 < dX + dU). On the test systems
   (dX = 10, N = 5) s from 0.1 to 20 gave about the same error, all ~8x below regression.
 - Conditioning adds reg times the diagonal of the (x, u) block (each variance floored at 1e-6
-  of their mean, 1 if all are zero) to that block, so unvisited or constant dimensions (e.g. a
-  deterministic x_0) get F columns of ~0 instead of a singular solve. noise_t is the
+  of that dimension's variance over all steps) to that block, so unvisited or constant
+  dimensions (e.g. a deterministic x_0) get F columns of ~0 instead of a singular solve; every
+  ridge is relative to its own dimension's scale, so the fit does not depend on the units
+  (states in millimetres give the same F, up to rounding and the change of units). noise_t is the
   covariance of the residual x_{t+1} - F_t z_t under the fitted Gaussian (the Schur complement
   when reg = 0): positive semi-definite by construction, and biased only by O(reg^2), whereas
   the Schur complement of the ridged block would be inflated by ~reg Var[x_{t+1}].
@@ -46,7 +48,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import validate
-from .gmm import GMM, _count, fit_gmm, responsibilities
+from .gmm import GMM, _variances, fit_gmm, responsibilities
 from .linear_gaussian import LinearGaussianDynamics
 
 
@@ -74,15 +76,11 @@ def _moments(P):
     return mean, C @ np.swapaxes(C, -1, -2) / P.shape[0]
 
 
-def _ridge(S, reg):
-    """reg * diag(S), each variance floored at 1e-6 of their mean: (..., n, n).
-
-    Data with no spread at all (e.g. a deterministic reset) keeps a negligible ridge (variances
-    floored at 1e-12 in the data's units) rather than a unit-dependent one: its Gaussian is a
-    point."""
-    d = np.diagonal(S, axis1=-2, axis2=-1)
-    mean = d.mean(axis=-1, keepdims=True)
-    d = np.maximum(d, np.where(mean > 1e-6, 1e-6 * mean, 1e-12))
+def _ridge(S, reg, variances):
+    """reg * diag(S): (..., n, n), each variance floored at 1e-6 of its dimension's ``variances``
+    (n,) over all the data (``gmm._variances``): a dimension with no spread at one step (e.g. a
+    deterministic reset) keeps a ridge in its own units, so the fit does not depend on them."""
+    d = np.maximum(np.diagonal(S, axis1=-2, axis2=-1), 1e-6 * variances)
     return reg * d[..., None] * np.eye(S.shape[-1])
 
 
@@ -94,15 +92,24 @@ def _niw(mean, cov, N, mu_p, Sigma_p, strength):
     return mu, (strength * Sigma_p + N * cov + (N * strength / (N + strength)) * outer) / (N + strength)
 
 
-def _condition(mu, Sigma, dZ, reg):
+def _condition(mu, Sigma, dZ, reg, variances):
     """Condition N(mu (T,D), Sigma (T,D,D)) of (z, y) on z = first dZ entries -> F, f, noise."""
     Szz = Sigma[:, :dZ, :dZ]
-    Szz = Szz + _ridge(Szz, reg)
+    Szz = Szz + _ridge(Szz, reg, variances[:dZ])
     F = np.swapaxes(np.linalg.solve(Szz, Sigma[:, :dZ, dZ:]), 1, 2)  # Sigma_yz Sigma_zz^-1
     f = mu[:, dZ:] - np.einsum("tij,tj->ti", F, mu[:, :dZ])
     M = np.concatenate([-F, np.broadcast_to(np.eye(F.shape[1]), F.shape[:2] + (F.shape[1],))], axis=2)
     noise = M @ Sigma @ np.swapaxes(M, 1, 2)  # Cov[x_{t+1} - F_t z_t]: PSD, bias O(reg^2)
-    return F, f, 0.5 * (noise + np.swapaxes(noise, 1, 2))
+    noise = 0.5 * (noise + np.swapaxes(noise, 1, 2))
+    try:
+        np.linalg.cholesky(noise)  # positive definite: the usual case with a prior
+    except np.linalg.LinAlgError:
+        # Sigma is PSD (a sum of PSD terms), so M Sigma M' is too: an eigenvalue below 0 is rounding
+        # (of the order of 1e-16 |M|^2 |Sigma|, which may exceed the residual's own size when the
+        # samples are fitted exactly, N <= dX + dU): set it to 0.
+        lam, V = np.linalg.eigh(noise)
+        noise = (V * np.maximum(lam, 0.0)[:, None, :]) @ np.swapaxes(V, 1, 2)
+    return F, f, noise
 
 
 @dataclass(frozen=True, eq=False)
@@ -125,7 +132,7 @@ class DynamicsPrior:
     def __post_init__(self):
         if not isinstance(self.gmm, GMM):
             raise TypeError(f"gmm must be a GMM, got {type(self.gmm).__name__}")
-        dX, dU = _count("dX", self.dX, 1), _count("dU", self.dU, 1)
+        dX, dU = validate.count("dX", self.dX, 1), validate.count("dU", self.dU, 1)
         if self.gmm.D != 2 * dX + dU:
             raise ValueError(f"gmm must have dimension 2 dX + dU = {2 * dX + dU}, got {self.gmm.D}")
         object.__setattr__(self, "dX", dX)
@@ -138,7 +145,7 @@ class DynamicsPrior:
 
 
 def fit_prior(X, U, rng, max_clusters=20, min_points_per_cluster=40, init=None, strength=1.0,
-              reg=1e-3, max_iter=50, tol=1e-3):
+              reg=1e-3, max_iter=1, tol=1e-3, kmeans_iter=10):
     """Fit the GMM prior to the points of trajectories X: (N, T, dX), U: (N, T, dU).
 
     Pass the last ~20 trajectories (several iterations stacked along N, as in the paper's
@@ -146,9 +153,13 @@ def fit_prior(X, U, rng, max_clusters=20, min_points_per_cluster=40, init=None, 
     K = min(max_clusters, N (T-1) // min_points_per_cluster), at least 1 (the authors' 20 and
     40). ``init``, a previous DynamicsPrior (or GMM), warm-starts EM when it has the same K;
     otherwise (while the history is still growing) EM starts cold with k-means++ seeding.
-    The remaining arguments go to ``gmm.fit_gmm``; its tolerance here is looser than
-    ``fit_gmm``'s default (1e-3 against 1e-4, and at most 50 EM steps): a prior needs the clusters,
-    not the last 0.1 nats per point, and in D = 85 EM creeps on for 40+ steps (the benchmark).
+    The remaining arguments go to ``gmm.fit_gmm``. EM is short here: a cold start refines the
+    k-means++ seeds by 10 rounds of k-means (~30x cheaper than an EM step in D = 85), then at
+    most 2 EM steps (tolerance 1e-3 against ``fit_gmm``'s 1e-4). A prior needs the clusters, not
+    the likelihood's last nats: on the benchmark's 6-mode system and the recorded 2D peg rollouts
+    (tests/benchmarks/iteration.py) the held-out prediction error of the fitted dynamics did not
+    improve past 1-2 steps, cold or warm, and on the peg it got worse with EM run to convergence
+    (12-16 steps), whose ~100-point clusters in D = 45 then fit noise.
     The covariance ridge is larger too (reg = 1e-3 of each dimension's variance, against 1e-6):
     clusters of ~60 points in D = 37 (the 2D arm) otherwise fit directions that are noise, and
     the conditioned dynamics came out with spectral radius ~2 where the arm's is ~1, so the
@@ -158,14 +169,14 @@ def fit_prior(X, U, rng, max_clusters=20, min_points_per_cluster=40, init=None, 
     X, U = _samples(X, U)
     N, T, dX = X.shape
     P = _points(X, U).reshape(N * (T - 1), -1)
-    K = max(1, min(_count("max_clusters", max_clusters, 1),
-                   len(P) // _count("min_points_per_cluster", min_points_per_cluster, 1)))
+    K = max(1, min(validate.count("max_clusters", max_clusters, 1),
+                   len(P) // validate.count("min_points_per_cluster", min_points_per_cluster, 1)))
     init = init.gmm if isinstance(init, DynamicsPrior) else init
     if init is not None and not isinstance(init, GMM):
         raise TypeError(f"init must be a DynamicsPrior, a GMM or None, got {type(init).__name__}")
     if init is not None and init.D != P.shape[1]:
         raise ValueError(f"init must have dimension {P.shape[1]}, got {init.D}")
-    gmm, info = fit_gmm(P, K, rng, max_iter=max_iter, tol=tol, reg=reg,
+    gmm, info = fit_gmm(P, K, rng, max_iter=max_iter, tol=tol, reg=reg, kmeans_iter=kmeans_iter,
                         init=init if init is not None and init.K == K else None)
     x0_mean, x0_cov = initial_state(X[:, 0], reg=reg)
     return DynamicsPrior(gmm, dX, U.shape[2], x0_mean, x0_cov, strength, info)
@@ -196,20 +207,22 @@ def _check_prior(prior, X, U):
     return X, U
 
 
-def initial_state(X0, prior=None, reg=1e-6):
+def initial_state(X0, prior=None, reg=1e-6, variances=None):
     """Initial-state distribution N(mu0, Sigma0) from initial states X0: (N, dX).
 
     Without a prior: the sample mean and ML covariance. With one: the NIW posterior of the
     module docstring, with the prior data's initial-state moments (prior.x0_mean, x0_cov) and
     strength s, normalised by N + s, so Sigma0 stays a covariance of the right size (the authors
-    add the prior without dividing, inflating it). Either way reg times the diagonal (floored,
-    see ``_condition``) is added, so Sigma0 is positive definite even for N = 1 or a
-    deterministic reset. Returns mu0: (dX,), Sigma0: (dX, dX).
+    add the prior without dividing, inflating it). Either way reg times the diagonal is added,
+    each variance floored at 1e-6 of that dimension's ``variances`` (dX,) (default: over X0;
+    ``fit_dynamics`` passes those over all steps), so Sigma0 is positive definite even for N = 1
+    or a deterministic reset. Returns mu0: (dX,), Sigma0: (dX, dX).
     """
     X0 = validate.array("X0", X0, ndim=2)
     if X0.shape[0] < 1:
         raise ValueError(f"X0 must have shape (N, dX) with N >= 1, got {X0.shape}")
     reg = validate.positive("reg", reg)
+    variances = _variances(X0) if variances is None else validate.array("variances", variances, (X0.shape[1],))
     mean, cov = _moments(X0)
     if prior is not None:
         if not isinstance(prior, DynamicsPrior):
@@ -217,7 +230,7 @@ def initial_state(X0, prior=None, reg=1e-6):
         if X0.shape[1] != prior.dX:
             raise ValueError(f"X0 must have dX={prior.dX} columns like the prior, got {X0.shape[1]}")
         mean, cov = _niw(mean, cov, X0.shape[0], prior.x0_mean, prior.x0_cov, prior.strength)
-    return mean, cov + _ridge(cov, reg)
+    return mean, cov + _ridge(cov, reg, variances)
 
 
 def fit_linear_gaussian(X, U, reg=1e-6):
@@ -242,8 +255,10 @@ def fit_dynamics(X, U, prior=None, reg=1e-6):
     X, U = _samples(X, U)
     reg = validate.positive("reg", reg)
     N, _, dX = X.shape
-    mean, cov = _moments(_points(X, U))
+    P = _points(X, U)
+    variances = _variances(P.reshape(-1, P.shape[2]))
+    mean, cov = _moments(P)
     if prior is not None:
         mean, cov = _niw(mean, cov, N, *step_prior(prior, X, U), prior.strength)
-    F, f, noise = _condition(mean, cov, dX + U.shape[2], reg)
-    return LinearGaussianDynamics(F, f, noise, *initial_state(X[:, 0], prior, reg))
+    F, f, noise = _condition(mean, cov, dX + U.shape[2], reg, variances)
+    return LinearGaussianDynamics(F, f, noise, *initial_state(X[:, 0], prior, reg, variances[:dX]))

@@ -19,13 +19,6 @@ from . import validate
 _LOG_2PI = np.log(2.0 * np.pi)
 
 
-def _count(name, value, minimum):
-    """``value`` as an int >= ``minimum`` (bool and non-integral floats are refused)."""
-    if isinstance(value, bool) or not float(value).is_integer() or int(value) < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
-
-
 @dataclass(frozen=True, eq=False)
 class GMM:
     """p(z) = sum_k weights[k] N(z | means[k], covariances[k]).
@@ -59,6 +52,16 @@ class GMM:
     @property
     def D(self):
         return self.means.shape[1]
+
+
+def _variances(Z):
+    """Each column's variance over the rows of Z: (n, D) -> (D,), for scaling and ridges.
+
+    A column that is constant up to rounding (variance <= 1e-20 of its mean square) gets 1e-20
+    of its mean square instead, and one that is exactly zero gets 1: so every column is scaled by
+    its own spread, never by another's (whose units may differ), and nothing divides by zero."""
+    var, square = Z.var(axis=0), (Z**2).mean(axis=0)
+    return np.where(var > 1e-20 * square, var, np.where(square > 0, 1e-20 * square, 1.0))
 
 
 def _component_log_pdf(Y, means, chols):
@@ -113,11 +116,12 @@ def responsibilities(gmm, points):
     return np.exp(lj - _log_sum_exp(lj)[:, None])
 
 
-def _seed(Y, K, rng):
+def _seed(Y, K, rng, kmeans_iter=0):
     """k-means++ seeding: K distinct points chosen with probability ~ squared distance to the
-    nearest seed so far, then every point assigned to its nearest seed.
+    nearest seed so far, then ``kmeans_iter`` rounds of k-means (Lloyd's algorithm: every point to
+    its nearest centre, every centre to the mean of its points; stops early once no point moves).
 
-    Returns hard responsibilities (N, K) and each point's squared distance to its seed (N,).
+    Returns hard responsibilities (N, K) and each point's squared distance to its centre (N,).
     """
     N = Y.shape[0]
     seeds = [int(rng.integers(N))]
@@ -127,11 +131,19 @@ def _seed(Y, K, rng):
         i = int(rng.choice(N, p=d2 / total)) if total > 0 else int(rng.integers(N))
         seeds.append(i)
         d2 = np.minimum(d2, ((Y - Y[i]) ** 2).sum(axis=1))
-    C = Y[seeds]
-    dist = (C**2).sum(axis=1) - 2.0 * Y @ C.T
-    R = np.zeros((N, K))
-    R[np.arange(N), dist.argmin(axis=1)] = 1.0
-    return R, d2
+    C, label = Y[seeds], None
+    for i in range(kmeans_iter + 1):
+        dist = (C**2).sum(axis=1) - 2.0 * Y @ C.T  # squared distance to each centre, minus |y|^2
+        new = dist.argmin(axis=1)
+        if label is not None and np.array_equal(new, label):
+            break
+        label = new
+        R = np.zeros((N, K))
+        R[np.arange(N), label] = 1.0
+        if i < kmeans_iter:  # a centre that lost all its points stays where it is
+            n = R.sum(axis=0)
+            C = np.where(n[:, None] > 0, R.T @ Y / np.maximum(n, 1.0)[:, None], C)
+    return R, ((Y - C[label]) ** 2).sum(axis=1)
 
 
 def _fast_log_pdf(Y, Y2, mu, S):
@@ -153,11 +165,13 @@ def _fast_log_pdf(Y, Y2, mu, S):
     return -0.5 * (maha + logdet[:, None] + D * _LOG_2PI).T
 
 
-def _m_step(Y, Y2, R, badness, reg):
+def _m_step(Y, R, badness, reg):
     """Weights, means and regularised covariances from responsibilities R: (N, K).
 
-    Second moments come from Y2 (see ``_fast_log_pdf``); in the normalised coordinates the
-    rounding error of E[yy'] - mu mu' (~1e-15) is far below the ridge ``reg``.
+    Each covariance is the weighted scatter of the points around the cluster's mean, summed only
+    over the points with R[n, k] > 1e-12 max_n R[n, k]: in D = 85 almost every point belongs to
+    one or two clusters, so this is ~10x less work than all N points for every cluster, and what
+    it leaves out weighs less than 1e-12 N of the cluster's max_n R[n, k] <= N_k.
     A cluster owning (almost) no point (sum_n R[n, k] < 1e-8 N) is re-seeded at the points with
     the largest ``badness`` (N,), i.e. those the current model explains worst, with the identity
     covariance (the data's variance, in these coordinates) and one point's worth of weight.
@@ -167,10 +181,11 @@ def _m_step(Y, Y2, R, badness, reg):
     empty = Nk < 1e-8 * N
     Nk_safe = np.where(empty, 1.0, Nk)
     mu = (R.T @ Y) / Nk_safe[:, None]
-    i, j = np.triu_indices(D)
     S = np.empty((len(Nk), D, D))
-    S[:, i, j] = S[:, j, i] = (Y2 @ R).T / Nk_safe[:, None]
-    S += reg * np.eye(D) - mu[:, :, None] * mu[:, None, :]
+    for k in range(len(Nk)):
+        near = R[:, k] > 1e-12 * R[:, k].max()
+        d = Y[near] - mu[k]
+        S[k] = (d * R[near, k, None]).T @ d / Nk_safe[k] + reg * np.eye(D)
     if empty.any():
         worst = np.argsort(badness)[::-1][: empty.sum()]
         mu[empty] = Y[worst]
@@ -179,7 +194,7 @@ def _m_step(Y, Y2, R, badness, reg):
     return Nk / Nk.sum(), mu, S
 
 
-def fit_gmm(points, n_clusters, rng, max_iter=100, tol=1e-4, reg=1e-6, init=None):
+def fit_gmm(points, n_clusters, rng, max_iter=100, tol=1e-4, reg=1e-6, init=None, kmeans_iter=0):
     """Fit a K-component GMM to points: (N, D) by EM. Returns ``(GMM, info)``.
 
     info: ``iterations`` (EM steps taken), ``log_likelihood`` (mean log p(z_n) per point of
@@ -196,7 +211,8 @@ def fit_gmm(points, n_clusters, rng, max_iter=100, tol=1e-4, reg=1e-6, init=None
       points than dimensions (usual here: ~100 points per cluster in D = 85) stay positive
       definite whatever the units. (The ridge makes EM monotone only up to O(reg).)
     - Initialisation. ``init=None``: k-means++ seeding with ``rng``, every point assigned to its
-      nearest seed, and one M-step. ``init`` a GMM with ``n_clusters`` components: a warm start
+      nearest seed (then ``kmeans_iter`` rounds of k-means, which are ~30x cheaper than an EM step
+      in D = 85 and do much of its work), and one M-step. ``init`` a GMM with ``n_clusters`` components: a warm start
       from it (e.g. the previous iteration's prior; the ridge is added to its covariances too),
       which needs only a few steps.
     - Empty clusters are re-seeded at the worst-explained points (see ``_m_step``); K is kept.
@@ -209,19 +225,18 @@ def fit_gmm(points, n_clusters, rng, max_iter=100, tol=1e-4, reg=1e-6, init=None
     N, D = Z.shape
     if N < 1 or D < 1:
         raise ValueError(f"points must have shape (N, D) with N, D >= 1, got {Z.shape}")
-    K = _count("n_clusters", n_clusters, 1)
+    K = validate.count("n_clusters", n_clusters, 1)
     if K > N:
         raise ValueError(f"n_clusters ({K}) must not exceed the number of points ({N})")
     validate.rng("rng", rng)
-    max_iter = _count("max_iter", max_iter, 0)
+    max_iter = validate.count("max_iter", max_iter, 0)
+    kmeans_iter = validate.count("kmeans_iter", kmeans_iter, 0)
     tol = validate.positive("tol", tol, allow_zero=True)
     reg = validate.positive("reg", reg)
     if reg < 1e-10:
         raise ValueError(f"reg must be >= 1e-10 (relative to the data variance), got {reg!r}")
 
-    shift, var = Z.mean(axis=0), Z.var(axis=0)
-    floor = 1e-6 * var.mean() if var.mean() > 0 else 1.0
-    scale = np.sqrt(np.maximum(var, floor))
+    shift, scale = Z.mean(axis=0), np.sqrt(_variances(Z))
     Y = (Z - shift) / scale
     log_jacobian = np.log(scale).sum()
     Yt, Y2, row = np.ascontiguousarray(Y.T), np.empty((D * (D + 1) // 2, N)), 0
@@ -229,7 +244,7 @@ def fit_gmm(points, n_clusters, rng, max_iter=100, tol=1e-4, reg=1e-6, init=None
         np.multiply(Yt[a], Yt[a:], out=Y2[row : row + D - a])
         row += D - a
     if init is None:
-        w, mu, S = _m_step(Y, Y2, *_seed(Y, K, rng), reg)
+        w, mu, S = _m_step(Y, *_seed(Y, K, rng, kmeans_iter), reg)
     elif not isinstance(init, GMM):
         raise TypeError(f"init must be a GMM or None, got {type(init).__name__}")
     elif init.means.shape != (K, D):
@@ -248,7 +263,7 @@ def fit_gmm(points, n_clusters, rng, max_iter=100, tol=1e-4, reg=1e-6, init=None
         trace.append(ll)
         if converged or steps == max_iter:
             break
-        w, mu, S = _m_step(Y, Y2, np.exp(lj - lse[:, None]), -lse, reg)
+        w, mu, S = _m_step(Y, np.exp(lj - lse[:, None]), -lse, reg)
         steps += 1
     gmm = GMM(w, shift + mu * scale, S * np.outer(scale, scale))
     return gmm, {"iterations": steps, "log_likelihood": np.array(trace), "converged": converged}

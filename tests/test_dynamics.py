@@ -106,9 +106,10 @@ def test_warm_started_prior_needs_few_em_iterations():
         rng = np.random.default_rng(seed)
         A, B, c = system(rng)
         X, U = rollouts(rng, A, B, c, 20)
-        first = fit_prior(X, U, rng, tol=1e-4, reg=1e-6)  # tight settings, so that cold EM takes a while
+        first = fit_prior(X, U, rng, tol=1e-4, reg=1e-6, max_iter=50, kmeans_iter=0)  # EM to convergence, from seeds
         X2, U2 = rollouts(rng, A, B, c, 5)  # next iteration: drop the 5 oldest, add 5 new
-        second = fit_prior(np.concatenate([X[5:], X2]), np.concatenate([U[5:], U2]), rng, init=first, tol=1e-4, reg=1e-6)
+        second = fit_prior(np.concatenate([X[5:], X2]), np.concatenate([U[5:], U2]), rng, init=first, tol=1e-4, reg=1e-6,
+                           max_iter=50)
         cold.append(first.info["iterations"])
         warm.append(second.info["iterations"])
         assert second.info["converged"]
