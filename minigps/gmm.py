@@ -67,15 +67,20 @@ def _variances(Z):
 def _component_log_pdf(Y, means, chols):
     """log N(y_n | mu_k, L_k L_k^T) for Y: (N, D), means: (K, D), chols: (K, D, D) -> (N, K).
 
-    One triangular inverse per cluster, then the whitened residuals L_k^-1 (y_n - mu_k) of all
-    points at once (a matrix product), so the cost is dominated by K (N x D x D) products.
+    One triangular inverse per cluster, then one matrix product per cluster: the whitened
+    residuals L_k^-1 (y_n - mu_k) = L_k^-1 y_n - L_k^-1 mu_k of all points at once, whose squared
+    norms are the Mahalanobis distances. Cost: K (N x D x D) products (in D = 85 on one core,
+    ~1 ms for 2,000 points, within ~1.5x of the matmul's peak rate: the benchmark prints it).
     """
     K, D = means.shape
     L_inv = np.linalg.solve(chols, np.broadcast_to(np.eye(D), chols.shape))
-    W = Y @ np.swapaxes(L_inv, 1, 2) - np.einsum("kij,kj->ki", L_inv, means)[:, None, :]
-    maha = np.einsum("knd,knd->kn", W, W)
+    shift = np.einsum("kij,kj->ki", L_inv, means)
+    maha = np.empty((Y.shape[0], K))
+    for k in range(K):
+        W = Y @ L_inv[k].T - shift[k]
+        maha[:, k] = np.einsum("nd,nd->n", W, W)
     logdet = 2.0 * np.log(np.diagonal(chols, axis1=1, axis2=2)).sum(axis=1)
-    return -0.5 * (maha + logdet[:, None] + D * _LOG_2PI).T
+    return -0.5 * (maha + logdet + D * _LOG_2PI)
 
 
 def _log_sum_exp(a):
@@ -144,25 +149,6 @@ def _seed(Y, K, rng, kmeans_iter=0):
             n = R.sum(axis=0)
             C = np.where(n[:, None] > 0, R.T @ Y / np.maximum(n, 1.0)[:, None], C)
     return R, ((Y - C[label]) ** 2).sum(axis=1)
-
-
-def _fast_log_pdf(Y, Y2, mu, S):
-    """``_component_log_pdf`` for the normalised data Y: (N, D) of ``fit_gmm``; S: (K, D, D).
-
-    Y2: (D(D+1)/2, N) holds the products y_i y_j (i <= j) of every point, computed once per fit,
-    so the Mahalanobis terms y'P_k y - 2 y'P_k mu_k + mu_k'P_k mu_k of all points and clusters
-    are one matrix product with the precisions P_k. (Fine for data of unit variance; the
-    public functions use whitened residuals, which stay accurate far from the origin.)
-    """
-    D = Y.shape[1]
-    L = np.linalg.cholesky(S)
-    L_inv = np.linalg.solve(L, np.broadcast_to(np.eye(D), L.shape))
-    P = np.swapaxes(L_inv, 1, 2) @ L_inv
-    i, j = np.triu_indices(D)
-    Pmu = np.einsum("kij,kj->ki", P, mu)
-    maha = (P[:, i, j] * np.where(i == j, 1.0, 2.0)) @ Y2 - 2.0 * Pmu @ Y.T + (Pmu * mu).sum(axis=1)[:, None]
-    logdet = 2.0 * np.log(np.diagonal(L, axis1=1, axis2=2)).sum(axis=1)
-    return -0.5 * (maha + logdet[:, None] + D * _LOG_2PI).T
 
 
 def _m_step(Y, R, badness, reg):
@@ -239,10 +225,6 @@ def fit_gmm(points, n_clusters, rng, max_iter=100, tol=1e-4, reg=1e-6, init=None
     shift, scale = Z.mean(axis=0), np.sqrt(_variances(Z))
     Y = (Z - shift) / scale
     log_jacobian = np.log(scale).sum()
-    Yt, Y2, row = np.ascontiguousarray(Y.T), np.empty((D * (D + 1) // 2, N)), 0
-    for a in range(D):  # rows in np.triu_indices order: (a, a), (a, a+1), ..., (a, D-1)
-        np.multiply(Yt[a], Yt[a:], out=Y2[row : row + D - a])
-        row += D - a
     if init is None:
         w, mu, S = _m_step(Y, *_seed(Y, K, rng, kmeans_iter), reg)
     elif not isinstance(init, GMM):
@@ -256,7 +238,7 @@ def fit_gmm(points, n_clusters, rng, max_iter=100, tol=1e-4, reg=1e-6, init=None
     trace, converged, steps = [], False, 0
     while True:
         with np.errstate(divide="ignore"):
-            lj = _fast_log_pdf(Y, Y2, mu, S) + np.log(w)
+            lj = _component_log_pdf(Y, mu, np.linalg.cholesky(S)) + np.log(w)
         lse = _log_sum_exp(lj)
         ll = lse.mean() - log_jacobian
         converged = bool(trace) and abs(ll - trace[-1]) <= tol * max(1.0, abs(lse.mean()))

@@ -153,35 +153,120 @@ def test_initial_state():
     np.testing.assert_allclose(dyn.mu0, 1.0, atol=0.4)
 
 
-def test_bad_input_names_the_argument():
+@pytest.mark.parametrize("N", [3, 5, 10])
+@pytest.mark.parametrize("with_prior", [False, True], ids=["regression", "prior"])
+def test_fit_does_not_depend_on_the_units_of_the_states(N, with_prior):
+    # the same samples with the states in millimetres: F, f, noise in the new units, up to rounding
+    rng = np.random.default_rng(9)
+    A, B, c = system(rng)
+    X_hist, U_hist = rollouts(rng, A, B, c, 20)
+    X, U = X_hist[-N:], U_hist[-N:]
+    X[:, 0] = 1.0  # a deterministic reset: no spread at t = 0
+    fits = {}
+    for k in (1.0, 1e3, 1e5):
+        prior = fit_prior(k * X_hist, U_hist, np.random.default_rng(0)) if with_prior else None
+        fits[k] = fit_dynamics(k * X, U, prior)
+    for k in (1e3, 1e5):
+        a, b = fits[1.0], fits[k]
+        scale = np.r_[np.ones(DX), np.full(DU, k)]  # F_x is unitless, F_u is in state units per action
+        np.testing.assert_allclose(b.F / scale, a.F, rtol=1e-6, atol=1e-9 * np.abs(a.F).max())
+        np.testing.assert_allclose(b.f / k, a.f, rtol=1e-6, atol=1e-9 * np.abs(a.f).max())
+        # (without a prior and N <= dX the noise is ~1e-11 of Var[x]: rounding, compared at that scale)
+        np.testing.assert_allclose(b.noise / k**2, a.noise, rtol=1e-5, atol=1e-12 * X.var())
+        np.testing.assert_allclose(b.Sigma0 / k**2, a.Sigma0, rtol=1e-5, atol=1e-8 * np.abs(a.Sigma0).max())
+
+
+def test_noise_is_positive_semi_definite_when_samples_are_fitted_exactly():
+    # N <= dX without a prior: the residual covariance is ~0 and rounding makes eigenvalues < 0;
+    # they are clipped (the states are large, so the rounding is too)
+    rng = np.random.default_rng(10)
+    A, B, c = system(rng)
+    for N in (2, 5, 10):
+        X, U = rollouts(rng, A, B, c, N)
+        dyn = fit_dynamics(1e3 * X, U)
+        assert np.linalg.eigvalsh(dyn.noise).min() >= -1e-12 * np.abs(dyn.noise).max()
+        pred = np.einsum("tij,ntj->nti", dyn.F, np.concatenate([1e3 * X[:, :-1], U[:, :-1]], axis=2)) + dyn.f
+        np.testing.assert_allclose(pred, 1e3 * X[:, 1:], atol=1.0)  # mm: it still interpolates
+
+
+def _bad_cases():
     rng = np.random.default_rng(8)
     A, B, c = system(rng)
     X, U = rollouts(rng, A, B, c, 20)
     prior = fit_prior(X, U, rng)
-    bad = X.copy()
-    bad[0, 3, 2] = np.nan
-    for call, name in [
-        (lambda: fit_dynamics(bad, U), "X"),
-        (lambda: fit_dynamics(np.inf * X, U), "X"),
-        (lambda: fit_dynamics(X[:, :, 0], U), "X"),
-        (lambda: fit_dynamics(X[:, :1], U[:, :1]), "X"),
-        (lambda: fit_dynamics(X, U[:, :-1]), "U"),
-        (lambda: fit_dynamics(X, U[:5]), "U"),
-        (lambda: fit_dynamics(X, U, reg=-1.0), "reg"),
-        (lambda: fit_dynamics(X[:, :, :5], U, prior), "dX"),
-        (lambda: fit_prior(bad, U, rng), "X"),
-        (lambda: fit_prior(X, U, rng, max_clusters=0), "max_clusters"),
-        (lambda: fit_prior(X, U, rng, min_points_per_cluster=0), "min_points_per_cluster"),
-        (lambda: fit_prior(X, U, rng, strength=0.0), "strength"),
-        (lambda: fit_prior(X[:, :, :5], U, rng, init=prior), "init"),
-        (lambda: initial_state(bad[:, 3]), "X0"),
-        (lambda: initial_state(X[:, 0, :5], prior), "X0"),
-        (lambda: DynamicsPrior(prior.gmm, DX + 1, DU, prior.x0_mean, prior.x0_cov), "gmm"),
-        (lambda: DynamicsPrior(prior.gmm, DX, DU, prior.x0_mean, -prior.x0_cov), "x0_cov"),
-    ]:
-        with pytest.raises(ValueError, match=name):
-            call()
-    with pytest.raises(TypeError, match="prior"):
-        fit_dynamics(X, U, prior.gmm)
-    with pytest.raises(TypeError, match="rng"):
-        fit_prior(X, U, 0)
+    other = fit_prior(X[:, :, :5], U, rng)
+    nan = X.copy()
+    nan[0, 3, 2] = np.nan
+    g = prior.gmm
+    cases = {
+        "fit_dynamics_X_nan": (lambda: fit_dynamics(nan, U), ValueError, "X"),
+        "fit_dynamics_X_inf": (lambda: fit_dynamics(np.inf * X, U), ValueError, "X"),
+        "fit_dynamics_X_2d": (lambda: fit_dynamics(X[:, :, 0], U), ValueError, "X"),
+        "fit_dynamics_X_one_step": (lambda: fit_dynamics(X[:, :1], U[:, :1]), ValueError, "X"),
+        "fit_dynamics_X_empty": (lambda: fit_dynamics(X[:0], U[:0]), ValueError, "X"),
+        "fit_dynamics_X_strings": (lambda: fit_dynamics("X", U), ValueError, "X"),
+        "fit_dynamics_U_short": (lambda: fit_dynamics(X, U[:, :-1]), ValueError, "U"),
+        "fit_dynamics_U_fewer": (lambda: fit_dynamics(X, U[:5]), ValueError, "U"),
+        "fit_dynamics_U_no_actions": (lambda: fit_dynamics(X, U[:, :, :0]), ValueError, "U"),
+        "fit_dynamics_U_nan": (lambda: fit_dynamics(X, np.where(U > 2, np.nan, U)), ValueError, "U"),
+        "fit_dynamics_reg_negative": (lambda: fit_dynamics(X, U, reg=-1.0), ValueError, "reg"),
+        "fit_dynamics_reg_nan": (lambda: fit_dynamics(X, U, reg=np.nan), ValueError, "reg"),
+        "fit_dynamics_prior_dX": (lambda: fit_dynamics(X[:, :, :5], U, prior), ValueError, "dX"),
+        "fit_dynamics_prior_dU": (lambda: fit_dynamics(X, U[:, :, :2], prior), ValueError, "dU"),
+        "fit_dynamics_prior_gmm": (lambda: fit_dynamics(X, U, prior.gmm), TypeError, "prior"),
+        "fit_dynamics_prior_dict": (lambda: fit_dynamics(X, U, {"gmm": g}), TypeError, "prior"),
+        "fit_linear_gaussian_X_nan": (lambda: fit_linear_gaussian(nan, U), ValueError, "X"),
+        "fit_linear_gaussian_reg_zero": (lambda: fit_linear_gaussian(X, U, reg=0.0), ValueError, "reg"),
+        "fit_prior_X_nan": (lambda: fit_prior(nan, U, rng), ValueError, "X"),
+        "fit_prior_U_shape": (lambda: fit_prior(X, U[:, 1:], rng), ValueError, "U"),
+        "fit_prior_rng_int": (lambda: fit_prior(X, U, 0), TypeError, "rng"),
+        "fit_prior_rng_none": (lambda: fit_prior(X, U, None), TypeError, "rng"),
+        "fit_prior_max_clusters_zero": (lambda: fit_prior(X, U, rng, max_clusters=0), ValueError, "max_clusters"),
+        "fit_prior_max_clusters_float": (lambda: fit_prior(X, U, rng, max_clusters=2.5), ValueError, "max_clusters"),
+        "fit_prior_min_points_zero": (lambda: fit_prior(X, U, rng, min_points_per_cluster=0), ValueError,
+                                      "min_points_per_cluster"),
+        "fit_prior_strength_zero": (lambda: fit_prior(X, U, rng, strength=0.0), ValueError, "strength"),
+        "fit_prior_strength_inf": (lambda: fit_prior(X, U, rng, strength=np.inf), ValueError, "strength"),
+        "fit_prior_reg_zero": (lambda: fit_prior(X, U, rng, reg=0.0), ValueError, "reg"),
+        "fit_prior_tol_negative": (lambda: fit_prior(X, U, rng, tol=-1e-3), ValueError, "tol"),
+        "fit_prior_max_iter_negative": (lambda: fit_prior(X, U, rng, max_iter=-1), ValueError, "max_iter"),
+        "fit_prior_kmeans_iter_float": (lambda: fit_prior(X, U, rng, kmeans_iter=0.5), ValueError, "kmeans_iter"),
+        "fit_prior_init_dimension": (lambda: fit_prior(X[:, :, :5], U, rng, init=prior), ValueError, "init"),
+        "fit_prior_init_array": (lambda: fit_prior(X, U, rng, init=g.means), TypeError, "init"),
+        "step_prior_not_a_prior": (lambda: step_prior(g, X, U), TypeError, "prior"),
+        "step_prior_dX": (lambda: step_prior(other, X, U), ValueError, "dX"),
+        "step_prior_X_nan": (lambda: step_prior(prior, nan, U), ValueError, "X"),
+        "initial_state_X0_nan": (lambda: initial_state(nan[:, 3]), ValueError, "X0"),
+        "initial_state_X0_1d": (lambda: initial_state(X[0, 0]), ValueError, "X0"),
+        "initial_state_X0_empty": (lambda: initial_state(X[:0, 0]), ValueError, "X0"),
+        "initial_state_prior_dX": (lambda: initial_state(X[:, 0, :5], prior), ValueError, "X0"),
+        "initial_state_prior_gmm": (lambda: initial_state(X[:, 0], g), TypeError, "prior"),
+        "initial_state_reg_zero": (lambda: initial_state(X[:, 0], reg=0.0), ValueError, "reg"),
+        "initial_state_variances_shape": (lambda: initial_state(X[:, 0], variances=np.ones(3)), ValueError, "variances"),
+        "DynamicsPrior_gmm_dimension": (lambda: DynamicsPrior(g, DX + 1, DU, prior.x0_mean, prior.x0_cov), ValueError,
+                                        "gmm"),
+        "DynamicsPrior_gmm_type": (lambda: DynamicsPrior(g.means, DX, DU, prior.x0_mean, prior.x0_cov), TypeError, "gmm"),
+        "DynamicsPrior_dX_zero": (lambda: DynamicsPrior(g, 0, 2 * DX + DU, prior.x0_mean, prior.x0_cov), ValueError,
+                                  "dX"),
+        "DynamicsPrior_dU_float": (lambda: DynamicsPrior(g, DX, 3.5, prior.x0_mean, prior.x0_cov), ValueError, "dU"),
+        "DynamicsPrior_x0_mean_shape": (lambda: DynamicsPrior(g, DX, DU, prior.x0_mean[:3], prior.x0_cov), ValueError,
+                                        "x0_mean"),
+        "DynamicsPrior_x0_cov_negative": (lambda: DynamicsPrior(g, DX, DU, prior.x0_mean, -prior.x0_cov), ValueError,
+                                          "x0_cov"),
+        "DynamicsPrior_x0_cov_asymmetric": (lambda: DynamicsPrior(g, DX, DU, prior.x0_mean,
+                                                                  prior.x0_cov + np.triu(np.ones((DX, DX)), 1)),
+                                            ValueError, "x0_cov"),
+        "DynamicsPrior_strength_negative": (lambda: DynamicsPrior(g, DX, DU, prior.x0_mean, prior.x0_cov, -1.0),
+                                            ValueError, "strength"),
+    }
+    return cases
+
+
+BAD = _bad_cases()
+
+
+@pytest.mark.parametrize("case", list(BAD))
+def test_bad_input_names_the_argument(case):
+    call, error, name = BAD[case]
+    with pytest.raises(error, match=name):
+        call()
