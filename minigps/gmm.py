@@ -67,17 +67,18 @@ def _variances(Z):
 def _component_log_pdf(Y, means, chols):
     """log N(y_n | mu_k, L_k L_k^T) for Y: (N, D), means: (K, D), chols: (K, D, D) -> (N, K).
 
-    One triangular inverse per cluster, then one matrix product per cluster: the whitened
-    residuals L_k^-1 (y_n - mu_k) = L_k^-1 y_n - L_k^-1 mu_k of all points at once, whose squared
-    norms are the Mahalanobis distances. Cost: K (N x D x D) products (in D = 85 on one core,
-    ~1 ms for 2,000 points, within ~1.5x of the matmul's peak rate: the benchmark prints it).
+    One triangular inverse per cluster, then one matrix product per cluster for the whitened
+    residuals L_k^-1 (y_n - mu_k) of all points: [y_n, 1] times [L_k^-T; -(L_k^-1 mu_k)^T],
+    whose squared norms are the Mahalanobis distances. Cost: K (N x (D+1) x D) products, at the
+    matmul's rate (the benchmark prints it).
     """
     K, D = means.shape
     L_inv = np.linalg.solve(chols, np.broadcast_to(np.eye(D), chols.shape))
-    shift = np.einsum("kij,kj->ki", L_inv, means)
+    A = np.concatenate([np.swapaxes(L_inv, 1, 2), -np.einsum("kij,kj->ki", L_inv, means)[:, None, :]], axis=1)
+    Y1 = np.concatenate([Y, np.ones((Y.shape[0], 1))], axis=1)
     maha = np.empty((Y.shape[0], K))
     for k in range(K):
-        W = Y @ L_inv[k].T - shift[k]
+        W = Y1 @ A[k]
         maha[:, k] = np.einsum("nd,nd->n", W, W)
     logdet = 2.0 * np.log(np.diagonal(chols, axis1=1, axis2=2)).sum(axis=1)
     return -0.5 * (maha + logdet + D * _LOG_2PI)

@@ -15,6 +15,9 @@ true model (the true noise, dX sigma^2): 1 is perfect. The same on recorded 2D p
 contact (``peg_rollouts.npz``, made by ``record_peg.py``), where no true model exists, as the
 fraction of each step's variance left unexplained (as in chapter 05).
 
+Times are CPU times of this process (time.process_time): with one BLAS thread that is the
+computation's own time, which other jobs on a shared machine inflate less than the wall clock.
+
 Run: python tests/benchmarks/iteration.py     (the last line holds the figures)
 """
 import os
@@ -36,6 +39,7 @@ from minigps.linear_gaussian import LinearGaussianController  # noqa: E402
 from minigps.marginals import expected_cost, forward  # noqa: E402
 
 dX, dU, T, N, CONDITIONS, HISTORY, MODES, SIGMA = 39, 7, 100, 5, 4, 20, 6, 0.05
+QUALITY_SYSTEMS = 8  # the prediction error is averaged over the 4 timed conditions' systems and 4 more
 CODES = {"new": dynamics, "baseline": baseline_prior}
 
 
@@ -92,16 +96,16 @@ def unexplained(dyn, X, U):
 def iteration(code, cost, X_hist, U_hist, prev, rng, gmm=None, eta=1.0):
     """One condition's computation: GMM prior, dynamics fit, cost expansion, KL update."""
     X, U = X_hist[-N:], U_hist[-N:]
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     prior = code.fit_prior(X_hist, U_hist, rng, init=gmm)
-    t1 = time.perf_counter()
+    t1 = time.process_time()
     dyn = code.fit_dynamics(X, U, prior)
-    t2 = time.perf_counter()
+    t2 = time.process_time()
     q = costs.expand(cost, X, U)
-    t3 = time.perf_counter()
+    t3 = time.process_time()
     new, info = kl_update(prev, dyn, q, epsilon=0.2 * T, eta=eta)
     expected_cost(*forward(new, dyn), q)
-    t4 = time.perf_counter()
+    t4 = time.process_time()
     info.em_iterations = prior.info["iterations"]
     times = dict(gmm_prior=t1 - t0, dynamics_fit=t2 - t1, cost_expand=t3 - t2, kl_update=t4 - t3)
     return times, prior, dyn, new, info
@@ -112,10 +116,10 @@ def em_step_cost(repeats=5):
     rng = np.random.default_rng(1)
     Dm, n, K = 85, 2000, 20
     A, B = rng.standard_normal((n, Dm)), rng.standard_normal((Dm, n))
-    start = time.perf_counter()
+    start = time.process_time()
     for _ in range(repeats):
         A @ B
-    gflops = 2 * n * Dm * n * repeats / (time.perf_counter() - start) / 1e9
+    gflops = 2 * n * Dm * n * repeats / (time.process_time() - start) / 1e9
     Z = rng.standard_normal((n, Dm)) @ rng.standard_normal((Dm, Dm))
     g0, _ = gmm.fit_gmm(Z, K, rng, max_iter=2)
     b0 = baseline_prior.GMM(g0.weights, g0.means, g0.covariances)
@@ -126,28 +130,30 @@ def em_step_cost(repeats=5):
         one = min(_timed(lambda: fit(Z, K, rng, max_iter=1, init=g, tol=0.0)) for _ in range(repeats))
         zero = min(_timed(lambda: fit(Z, K, rng, max_iter=0, init=g, tol=0.0)) for _ in range(repeats))
         out[name] = (one - zero, zero)
-    flop = em_flop(n, Dm, K)
+    R = gmm.responsibilities(g0, Z)
+    owned = int((R > 1e-12 * R.max(axis=0)).sum())
+    flop = em_flop(n, Dm, K, owned)
     print(f"one EM step at D = {Dm}, {n} points, {K} clusters: new {out['new'][0] * 1e3:.1f} ms, baseline "
           f"{out['baseline'][0] * 1e3:.1f} ms (setup and one E-step: new {out['new'][1] * 1e3:.1f} ms, baseline "
           f"{out['baseline'][1] * 1e3:.1f} ms); its floating-point work {flop / 1e9:.2f} GFLOP, i.e. "
           f"{flop / out['new'][0] / 1e9:.1f} GFLOP/s, against {gflops:.1f} GFLOP/s for a one-thread "
-          f"{n} x {Dm} x {n} matmul")
+          f"{n} x {Dm} x {n} matmul ({owned / n:.2f} clusters own a point, on average)")
 
 
-def em_flop(n, D, K):
+def em_flop(n, D, K, owned):
     """Floating-point operations of one EM step of ``minigps.gmm`` (multiply and add counted apart).
 
-    E-step: the Mahalanobis terms of all points and clusters, one product of the K precisions'
-    D (D + 1) / 2 distinct entries with the points' pairwise products (K x D(D+1)/2 x n), plus the
-    cross terms (K x D x n); M-step: the same two products with the responsibilities; per cluster a
-    Cholesky factor (D^3 / 3) and the precision from it (D^3)."""
-    return 2 * 2 * K * n * (D * (D + 1) // 2 + D) + K * (D**3 / 3 + D**3)
+    E-step: per cluster the whitened residuals of all points (n x D x D) and their squared norms,
+    the K Cholesky factors (D^3 / 3) and triangular inverses (~D^3 as a solve); M-step: per
+    cluster the weighted scatter of the points it owns (``owned`` (point, cluster) pairs in all,
+    x D x D) and the means (K x n x D)."""
+    return 2 * K * n * D * D + K * (D**3 / 3 + D**3) + 2 * owned * D * D + 2 * K * n * D
 
 
 def _timed(f):
-    t = time.perf_counter()
+    t = time.process_time()
     f()
-    return time.perf_counter() - t
+    return time.process_time() - t
 
 
 def peg_quality():
@@ -156,13 +162,13 @@ def peg_quality():
     out = {}
     for name, code in CODES.items():
         scores = []
-        for seed in range(3):
+        for seed in range(6):
             prior = code.fit_prior(data["prior_X"], data["prior_U"], np.random.default_rng(seed))
             scores.append(unexplained(code.fit_dynamics(data["X"], data["U"], prior), data["held_X"], data["held_U"]))
         out[name] = float(np.mean(scores))
     reg = unexplained(dynamics.fit_dynamics(data["X"], data["U"]), data["held_X"], data["held_U"])
     print(f"peg rollouts (dX {data['X'].shape[2]}, T {data['X'].shape[1]}, {data['contact'].mean():.0%} of states "
-          f"in contact): unexplained variance, mean of 3 prior seeds: new {out['new']:.4f}, baseline "
+          f"in contact): unexplained variance, mean of 6 prior seeds: new {out['new']:.4f}, baseline "
           f"{out['baseline']:.4f} (regression without prior {reg:.3f})")
     return out
 
@@ -200,12 +206,25 @@ def main():
             parts = ", ".join(f"{k} {np.mean([t[k] for t in r[label]]):.3f} s" for k in r[label][0])
             total = sum(sum(t.values()) for t in r[label])
             print(f"{name:8s} {label}: per condition {parts}; one condition {total / CONDITIONS:.3f} s")
+    for cond in range(CONDITIONS, QUALITY_SYSTEMS):  # more systems for the prediction error, untimed
+        rng = np.random.default_rng([cond, 0])
+        system = make_system(rng)
+        K = 0.01 * rng.standard_normal((dU, dX))
+        X_all, U_all = rollouts(rng, system, K, HISTORY + N)
+        held = rollouts(rng, system, K, 20)
+        for name, code in CODES.items():
+            rng = np.random.default_rng([cond, 1])
+            prior = code.fit_prior(X_all[:HISTORY], U_all[:HISTORY], rng)
+            prior = code.fit_prior(X_all[N:], U_all[N:], rng, init=prior.gmm)
+            rows[name]["error"].append(one_step_mse(code.fit_dynamics(X_all[-N:], U_all[-N:], prior), *held) / (dX * SIGMA**2))
+    print("prediction error per system (warm fit, / true noise): " + "; ".join(
+        f"{name} " + " ".join(f"{e:.2f}" for e in r["error"]) for name, r in rows.items()))
     em_step_cost()
     peg = peg_quality()
     per = {name: {label: sum(sum(t.values()) for t in r[label]) / CONDITIONS for label in ("cold", "warm")}
            for name, r in rows.items()}
     err = {name: float(np.mean(r["error"])) for name, r in rows.items()}
-    print(f"6-mode system, held-out one-step error / true noise (warm fit, mean of {CONDITIONS}): "
+    print(f"6-mode systems, held-out one-step error / true noise (warm fit, mean of {QUALITY_SYSTEMS}): "
           f"new {err['new']:.4f}, baseline {err['baseline']:.4f}; peg unexplained variance new {peg['new']:.4f}, "
           f"baseline {peg['baseline']:.4f}")
     print("targets: warm <= 0.2 s and cold <= 0.4 s per condition; prediction errors no worse than the baseline's")
