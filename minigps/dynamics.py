@@ -154,12 +154,14 @@ def fit_prior(X, U, rng, max_clusters=20, min_points_per_cluster=40, init=None, 
     40). ``init``, a previous DynamicsPrior (or GMM), warm-starts EM when it has the same K;
     otherwise (while the history is still growing) EM starts cold with k-means++ seeding.
     The remaining arguments go to ``gmm.fit_gmm``. EM is short here: a cold start refines the
-    k-means++ seeds by 10 rounds of k-means (~30x cheaper than an EM step in D = 85), then at
-    most 2 EM steps (tolerance 1e-3 against ``fit_gmm``'s 1e-4). A prior needs the clusters, not
-    the likelihood's last nats: on the benchmark's 6-mode system and the recorded 2D peg rollouts
-    (tests/benchmarks/iteration.py) the held-out prediction error of the fitted dynamics did not
-    improve past 1-2 steps, cold or warm, and on the peg it got worse with EM run to convergence
-    (12-16 steps), whose ~100-point clusters in D = 45 then fit noise.
+    k-means++ seeds by 10 rounds of k-means (each ~100x less arithmetic than an EM step in
+    D = 85), and cold or warm, one EM step follows (an EM step costs ~20 ms at D = 85 with 2,000
+    points on one core). A prior needs the clusters, not the likelihood's last nats: on the
+    benchmark (tests/benchmarks/iteration.py: 8 systems with 6 modes each, and recorded 2D peg
+    rollouts) the held-out prediction error of the fitted dynamics was 13.96 and 0.282 this way,
+    13.99 / 14.07 with 2 / 3 warm steps, and 14.71 and 0.295 with EM run to a tolerance of 1e-3
+    from plain k-means++ seeds (6-17 steps; the previous default). Across iterations the warm
+    starts continue EM on the sliding window, one step per iteration.
     The covariance ridge is larger too (reg = 1e-3 of each dimension's variance, against 1e-6):
     clusters of ~60 points in D = 37 (the 2D arm) otherwise fit directions that are noise, and
     the conditioned dynamics came out with spectral radius ~2 where the arm's is ~1, so the

@@ -6,9 +6,9 @@ over (x_t, u_t) the region where that model holds (module ``dynamics`` turns it 
 This module is the generic part: a ``GMM`` value type, densities, and ``fit_gmm``.
 
 The paper does not say how EM is run. The choices made here (all in ``fit_gmm``'s docstring):
-k-means++ seeding or a warm start, covariances regularised relative to each dimension's data
-variance, empty clusters re-seeded, and a convergence test on the mean log-likelihood per point
-that also works when that log-likelihood is negative.
+k-means++ seeding refined by k-means, or a warm start, covariances regularised relative to each
+dimension's data variance, empty clusters re-seeded, and a convergence test on the mean
+log-likelihood per point that also works when that log-likelihood is negative.
 """
 from dataclasses import dataclass
 
@@ -190,18 +190,18 @@ def fit_gmm(points, n_clusters, rng, max_iter=100, tol=1e-4, reg=1e-6, init=None
     Choices the paper leaves open:
 
     - Coordinates. EM runs on the data centred and divided by each dimension's standard
-      deviation, so no dimension dominates by its units; the result is mapped back.
-      A zero-variance dimension gets the standard deviation sqrt(1e-6 mean variance)
-      (1 if all variances are 0) instead of 0, so nothing divides by zero.
+      deviation, so no dimension dominates by its units; the result is mapped back, and the
+      same points in other units (a column in millimetres) give the same fit up to rounding.
+      A constant dimension gets a tiny standard deviation instead of 0 (``_variances``).
     - Regularisation. ``reg`` is added to every covariance's diagonal in those coordinates,
       i.e. ``reg`` times each dimension's data variance in the original ones: clusters with fewer
       points than dimensions (usual here: ~100 points per cluster in D = 85) stay positive
       definite whatever the units. (The ridge makes EM monotone only up to O(reg).)
     - Initialisation. ``init=None``: k-means++ seeding with ``rng``, every point assigned to its
-      nearest seed (then ``kmeans_iter`` rounds of k-means, which are ~30x cheaper than an EM step
-      in D = 85 and do much of its work), and one M-step. ``init`` a GMM with ``n_clusters`` components: a warm start
-      from it (e.g. the previous iteration's prior; the ridge is added to its covariances too),
-      which needs only a few steps.
+      nearest seed, ``kmeans_iter`` rounds of k-means (each ~100x less arithmetic than an EM
+      step in D = 85, and they do much of its work), and one M-step. ``init`` a GMM with
+      ``n_clusters`` components: a warm start from it (e.g. the previous iteration's prior; the
+      ridge is added to its covariances too), which needs only a few steps.
     - Empty clusters are re-seeded at the worst-explained points (see ``_m_step``); K is kept.
     - Convergence: stop when |ll_i - ll_{i-1}| <= tol * max(1, |ll_i'|) for the mean
       log-likelihood per point ll, a test that works whatever the sign of ll; ll' is ll in the
