@@ -145,7 +145,7 @@ class DynamicsPrior:
 
 
 def fit_prior(X, U, rng, max_clusters=20, min_points_per_cluster=40, init=None, strength=1.0,
-              reg=1e-3, max_iter=1, tol=1e-3, kmeans_iter=10):
+              reg=1e-3, max_iter=3, tol=1e-3, kmeans_iter=10, warm_iter=1):
     """Fit the GMM prior to the points of trajectories X: (N, T, dX), U: (N, T, dU).
 
     Pass the last ~20 trajectories (several iterations stacked along N, as in the paper's
@@ -154,15 +154,17 @@ def fit_prior(X, U, rng, max_clusters=20, min_points_per_cluster=40, init=None, 
     40). ``init``, a previous DynamicsPrior (or GMM), warm-starts EM when it has the same K;
     otherwise (while the history is still growing) EM starts cold with k-means++ seeding.
     The remaining arguments go to ``gmm.fit_gmm``. EM is short here: a cold start refines the
-    k-means++ seeds by 10 rounds of k-means (each ~100x less arithmetic than an EM step in
-    D = 85), and cold or warm, one EM step follows (an EM step costs ~20 ms at D = 85 with 2,000
-    points on one core). A prior needs the clusters, not the likelihood's last nats: on the
-    benchmark (tests/benchmarks/iteration.py: 8 systems with 6 modes each, and recorded 2D peg
-    rollouts) the held-out prediction error of the fitted dynamics was 13.96 and 0.282 this way,
-    13.99 / 14.07 with 2 / 3 warm steps, and 14.71 and 0.295 with EM run to a tolerance of 1e-3
-    from plain k-means++ seeds (6-17 steps; the previous default). Across iterations the warm
-    starts continue EM on the sliding window, one step per iteration.
-    The covariance ridge is larger too (reg = 1e-3 of each dimension's variance, against 1e-6):
+    k-means++ seeds by ``kmeans_iter`` = 10 rounds of k-means (each ~100x less arithmetic than an
+    EM step in D = 85), then runs at most ``max_iter`` = 3 EM steps; a warm start (from the previous
+    iteration's GMM, fitted to 15 of the window's 20 trajectories) runs ``warm_iter`` = 1 step, so
+    that EM goes on across iterations, one step each on the sliding window. An EM step costs
+    ~25 ms at D = 85 with 2,000 points on one core. A prior needs the clusters, not the
+    likelihood's last nats: on the benchmark (tests/benchmarks/iteration.py: 8 systems with 6
+    modes each, recorded 2D peg rollouts) the held-out one-step prediction error was 13.99 and
+    0.281 this way, against 14.71 and 0.295 with EM run to a tolerance of 1e-3 from plain
+    k-means++ seeds (6-17 steps, the previous default), and learning the 2D tasks from 24 other
+    seeds gave 5/5 test successes in 20 runs against 19.
+    The covariance ridge is larger than ``fit_gmm``'s (reg = 1e-3 of each dimension's variance, not 1e-6):
     clusters of ~60 points in D = 37 (the 2D arm) otherwise fit directions that are noise, and
     the conditioned dynamics came out with spectral radius ~2 where the arm's is ~1, so the
     model's marginals under the learned controller exploded (measured in the 2D worlds: with
@@ -178,9 +180,10 @@ def fit_prior(X, U, rng, max_clusters=20, min_points_per_cluster=40, init=None, 
         raise TypeError(f"init must be a DynamicsPrior, a GMM or None, got {type(init).__name__}")
     if init is not None and init.D != P.shape[1]:
         raise ValueError(f"init must have dimension {P.shape[1]}, got {init.D}")
-    gmm, info = fit_gmm(P, K, rng, max_iter=max_iter, tol=tol, reg=reg, kmeans_iter=kmeans_iter,
-                        init=init if init is not None and init.K == K else None)
-    x0_mean, x0_cov = initial_state(X[:, 0], reg=reg)
+    warm, warm_iter = init is not None and init.K == K, validate.count("warm_iter", warm_iter, 1)
+    gmm, info = fit_gmm(P, K, rng, max_iter=warm_iter if warm else max_iter, tol=tol, reg=reg,
+                        kmeans_iter=kmeans_iter, init=init if warm else None)
+    x0_mean, x0_cov = initial_state(X[:, 0], reg=reg, variances=_variances(X.reshape(-1, dX)))
     return DynamicsPrior(gmm, dX, U.shape[2], x0_mean, x0_cov, strength, info)
 
 

@@ -184,8 +184,12 @@ def _m_step(Y, R, badness, reg):
 def fit_gmm(points, n_clusters, rng, max_iter=100, tol=1e-4, reg=1e-6, init=None, kmeans_iter=0):
     """Fit a K-component GMM to points: (N, D) by EM. Returns ``(GMM, info)``.
 
-    info: ``iterations`` (EM steps taken), ``log_likelihood`` (mean log p(z_n) per point of
-    the initial model and after each step, length iterations + 1), ``converged`` (bool).
+    info: ``iterations`` (EM steps taken), ``log_likelihood`` (mean log p(z_n) per point of the
+    model before each step, the initial one first: length ``iterations``, or 1 for max_iter = 0),
+    ``converged`` (bool). The returned model is the last M-step's, one step past the last entry
+    (EM never lowers the likelihood, up to the ridge): evaluating it would cost a whole E-step,
+    as much as the step itself, which the prior of ``dynamics`` does not need (max_iter = 0
+    returns the initial model and its log-likelihood).
 
     Choices the paper leaves open:
 
@@ -203,10 +207,10 @@ def fit_gmm(points, n_clusters, rng, max_iter=100, tol=1e-4, reg=1e-6, init=None
       ``n_clusters`` components: a warm start from it (e.g. the previous iteration's prior; the
       ridge is added to its covariances too), which needs only a few steps.
     - Empty clusters are re-seeded at the worst-explained points (see ``_m_step``); K is kept.
-    - Convergence: stop when |ll_i - ll_{i-1}| <= tol * max(1, |ll_i'|) for the mean
-      log-likelihood per point ll, a test that works whatever the sign of ll; ll' is ll in the
-      normalised coordinates (ll plus the sum of log standard deviations), so that the test
-      does not depend on the data's units (|ll'| is roughly 1.4 D for unclustered data).
+    - Convergence: stop (after the M-step at hand) when |ll_i - ll_{i-1}| <= tol * max(1, |ll_i'|)
+      for the mean log-likelihood per point ll, a test that works whatever the sign of ll; ll' is
+      ll in the normalised coordinates (ll plus the sum of log standard deviations), so that the
+      test does not depend on the data's units (|ll'| is roughly 1.4 D for unclustered data).
     """
     Z = validate.array("points", points, ndim=2)
     N, D = Z.shape
@@ -237,16 +241,18 @@ def fit_gmm(points, n_clusters, rng, max_iter=100, tol=1e-4, reg=1e-6, init=None
         w, mu = init.weights, (init.means - shift) / scale
 
     trace, converged, steps = [], False, 0
-    while True:
+    while True:  # E-step (and the log-likelihood of the current model), then M-step
         with np.errstate(divide="ignore"):
             lj = _component_log_pdf(Y, mu, np.linalg.cholesky(S)) + np.log(w)
         lse = _log_sum_exp(lj)
         ll = lse.mean() - log_jacobian
         converged = bool(trace) and abs(ll - trace[-1]) <= tol * max(1.0, abs(lse.mean()))
         trace.append(ll)
-        if converged or steps == max_iter:
+        if steps == max_iter:
             break
         w, mu, S = _m_step(Y, np.exp(lj - lse[:, None]), -lse, reg)
         steps += 1
+        if converged or steps == max_iter:
+            break
     gmm = GMM(w, shift + mu * scale, S * np.outer(scale, scale))
     return gmm, {"iterations": steps, "log_likelihood": np.array(trace), "converged": converged}

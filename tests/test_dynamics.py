@@ -3,7 +3,7 @@ import pytest
 
 from minigps.dynamics import (DynamicsPrior, fit_dynamics, fit_linear_gaussian, fit_prior, initial_state,
                               step_prior)
-from minigps.gmm import GMM
+from minigps.gmm import GMM, log_density
 from minigps.linear_gaussian import LinearGaussianDynamics
 
 DX, DU, T = 10, 3, 20
@@ -109,12 +109,27 @@ def test_warm_started_prior_needs_few_em_iterations():
         first = fit_prior(X, U, rng, tol=1e-4, reg=1e-6, max_iter=50, kmeans_iter=0)  # EM to convergence, from seeds
         X2, U2 = rollouts(rng, A, B, c, 5)  # next iteration: drop the 5 oldest, add 5 new
         second = fit_prior(np.concatenate([X[5:], X2]), np.concatenate([U[5:], U2]), rng, init=first, tol=1e-4, reg=1e-6,
-                           max_iter=50)
+                           warm_iter=50)
         cold.append(first.info["iterations"])
         warm.append(second.info["iterations"])
         assert second.info["converged"]
     print(f"\nEM iterations: cold {cold}, warm {warm}")
     assert max(warm) <= 10 and sum(warm) < 0.5 * sum(cold)
+
+
+def test_prior_em_is_short_and_deterministic_given_the_rng():
+    rng = np.random.default_rng(5)
+    A, B, c = system(rng)
+    X, U = rollouts(rng, A, B, c, 25)
+    cold = fit_prior(X[:20], U[:20], np.random.default_rng(1))
+    again = fit_prior(X[:20], U[:20], np.random.default_rng(1))
+    warm = fit_prior(X[5:], U[5:], np.random.default_rng(2), init=cold)
+    assert 1 <= cold.info["iterations"] <= 3 and warm.info["iterations"] == 1
+    for a, b in ((cold.gmm.means, again.gmm.means), (cold.gmm.covariances, again.gmm.covariances)):
+        np.testing.assert_array_equal(a, b)
+    # the warm step moved the clusters towards the new window's points: its likelihood is higher
+    P = np.concatenate([X[5:, :-1], U[5:, :-1], X[5:, 1:]], axis=2).reshape(-1, 2 * DX + DU)
+    assert log_density(warm.gmm, P).mean() > log_density(cold.gmm, P).mean()
 
 
 def test_zero_variance_state_dimension_gives_finite_dynamics():
@@ -231,6 +246,7 @@ def _bad_cases():
         "fit_prior_tol_negative": (lambda: fit_prior(X, U, rng, tol=-1e-3), ValueError, "tol"),
         "fit_prior_max_iter_negative": (lambda: fit_prior(X, U, rng, max_iter=-1), ValueError, "max_iter"),
         "fit_prior_kmeans_iter_float": (lambda: fit_prior(X, U, rng, kmeans_iter=0.5), ValueError, "kmeans_iter"),
+        "fit_prior_warm_iter_zero": (lambda: fit_prior(X, U, rng, warm_iter=0), ValueError, "warm_iter"),
         "fit_prior_init_dimension": (lambda: fit_prior(X[:, :, :5], U, rng, init=prior), ValueError, "init"),
         "fit_prior_init_array": (lambda: fit_prior(X, U, rng, init=g.means), TypeError, "init"),
         "step_prior_not_a_prior": (lambda: step_prior(g, X, U), TypeError, "prior"),

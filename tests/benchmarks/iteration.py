@@ -125,16 +125,17 @@ def em_step_cost(repeats=5):
     b0 = baseline_prior.GMM(g0.weights, g0.means, g0.covariances)
     out = {}
     for name, fit, g in (("new", gmm.fit_gmm, g0), ("baseline", baseline_prior.fit_gmm, b0)):
+        # the new fit_gmm(max_iter=k) does k (E, M) pairs, the baseline's k pairs and a last E-step:
+        # one EM step is the difference between max_iter 2 and 1
         fit(Z, K, rng, max_iter=1, init=g)  # warm up
-        # fit_gmm(max_iter=1) does E, M, E: subtract the E-step of max_iter=0
+        two = min(_timed(lambda: fit(Z, K, rng, max_iter=2, init=g, tol=0.0)) for _ in range(repeats))
         one = min(_timed(lambda: fit(Z, K, rng, max_iter=1, init=g, tol=0.0)) for _ in range(repeats))
-        zero = min(_timed(lambda: fit(Z, K, rng, max_iter=0, init=g, tol=0.0)) for _ in range(repeats))
-        out[name] = (one - zero, zero)
+        out[name] = (two - one, one)
     R = gmm.responsibilities(g0, Z)
     owned = int((R > 1e-12 * R.max(axis=0)).sum())
     flop = em_flop(n, Dm, K, owned)
     print(f"one EM step at D = {Dm}, {n} points, {K} clusters: new {out['new'][0] * 1e3:.1f} ms, baseline "
-          f"{out['baseline'][0] * 1e3:.1f} ms (setup and one E-step: new {out['new'][1] * 1e3:.1f} ms, baseline "
+          f"{out['baseline'][0] * 1e3:.1f} ms (a whole fit with max_iter=1: new {out['new'][1] * 1e3:.1f} ms, baseline "
           f"{out['baseline'][1] * 1e3:.1f} ms); its floating-point work {flop / 1e9:.2f} GFLOP, i.e. "
           f"{flop / out['new'][0] / 1e9:.1f} GFLOP/s, against {gflops:.1f} GFLOP/s for a one-thread "
           f"{n} x {Dm} x {n} matmul ({owned / n:.2f} clusters own a point, on average)")
