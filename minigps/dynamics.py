@@ -145,7 +145,7 @@ class DynamicsPrior:
 
 
 def fit_prior(X, U, rng, max_clusters=20, min_points_per_cluster=40, init=None, strength=1.0,
-              reg=1e-3, max_iter=3, tol=1e-3, kmeans_iter=10, warm_iter=1):
+              reg=1e-3, max_iter=3, tol=1e-3, kmeans_iter=0, warm_iter=1):
     """Fit the GMM prior to the points of trajectories X: (N, T, dX), U: (N, T, dU).
 
     Pass the last ~20 trajectories (several iterations stacked along N, as in the paper's
@@ -153,17 +153,17 @@ def fit_prior(X, U, rng, max_clusters=20, min_points_per_cluster=40, init=None, 
     K = min(max_clusters, N (T-1) // min_points_per_cluster), at least 1 (the authors' 20 and
     40). ``init``, a previous DynamicsPrior (or GMM), warm-starts EM when it has the same K;
     otherwise (while the history is still growing) EM starts cold with k-means++ seeding.
-    The remaining arguments go to ``gmm.fit_gmm``. EM is short here: a cold start refines the
-    k-means++ seeds by ``kmeans_iter`` = 10 rounds of k-means (each ~100x less arithmetic than an
-    EM step in D = 85), then runs at most ``max_iter`` = 3 EM steps; a warm start (from the previous
-    iteration's GMM, fitted to 15 of the window's 20 trajectories) runs ``warm_iter`` = 1 step, so
-    that EM goes on across iterations, one step each on the sliding window. An EM step costs
-    ~25 ms at D = 85 with 2,000 points on one core. A prior needs the clusters, not the
-    likelihood's last nats: on the benchmark (tests/benchmarks/iteration.py: 8 systems with 6
-    modes each, recorded 2D peg rollouts) the held-out one-step prediction error was 13.99 and
-    0.281 this way, against 14.71 and 0.295 with EM run to a tolerance of 1e-3 from plain
-    k-means++ seeds (6-17 steps, the previous default), and learning the 2D tasks from 24 other
-    seeds gave 5/5 test successes in 20 runs against 19.
+    The remaining arguments go to ``gmm.fit_gmm``. EM is short here: a cold start (k-means++
+    seeds) runs at most ``max_iter`` = 3 EM steps; a warm start (from the previous iteration's
+    GMM, fitted to 15 of the window's 20 trajectories) runs ``warm_iter`` = 1 step, so that EM
+    goes on across iterations, one step each on the sliding window. An EM step costs ~25 ms at
+    D = 85 with 2,000 points on one core. A prior needs the clusters, not the likelihood's last
+    nats: on the benchmark (tests/benchmarks/iteration.py: 8 systems with 6 modes each, recorded
+    2D peg rollouts) the held-out one-step prediction error was 14.64 and 0.2955 this way,
+    against 14.71 and 0.2952 with EM run to a tolerance of 1e-3 (6-17 steps, the previous
+    default). Refining the seeds by k-means (``kmeans_iter`` = 10) scored better there (13.99,
+    0.281) but, in D = 45 with ~60 points per cluster, made one 2D ring run's clusters fit
+    noise (conditioned dynamics with spectral radius 2.4 where the arm's is ~1), so it is off.
     The covariance ridge is larger than ``fit_gmm``'s (reg = 1e-3 of each dimension's variance, not 1e-6):
     clusters of ~60 points in D = 37 (the 2D arm) otherwise fit directions that are noise, and
     the conditioned dynamics came out with spectral radius ~2 where the arm's is ~1, so the
