@@ -23,8 +23,17 @@ backward pass solves it. Both directions vanish exactly when pi and p agree, so 
 is the same. pi~ is pi linearised about p's state distribution: at each step a least-squares fit
 of mu_theta over states drawn from p_i(x_t) (the synthetic samples), which captures the policy's
 slope where the trajectory actually goes rather than at one point.
+
+The policy may see less than the controllers' state: ``GaussianPolicy.observe`` maps x to the
+policy's input o(x) (e.g. x without the target's coordinates, as the Discussion proposes), and
+pi(u|x) = N(mu_theta(o(x)), Sigma_pi); the controllers, the linearisation and the KL still work in x.
+
+The interface is ``minigps.trajopt``'s: ``train(env, cost, controllers, policy, settings, rng)``
+returns a ``trajopt.Result`` whose ``policy`` is the trained ``GaussianPolicy``; one iteration is
+``iteration(env, cost, states, policy, rng, settings)``, built from ``trajopt.fit_condition``,
+``training_states``, ``policy_step``, ``trajectory_step``, ``policy_kl`` and ``trajopt.finish_condition``.
 """
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -32,22 +41,29 @@ from . import validate, mlp
 from .kl_update import kl_update, neg_log_prob
 from .linear_gaussian import LinearGaussianController
 from .marginals import forward
-from .trajopt import History, finish_condition, fit_condition, setup
+from .trajopt import _loop, _start, finish_condition, fit_condition
 
 
 @dataclass(frozen=True, eq=False)
 class LinearPolicy:
-    """mu(x) = A x + b, fitted by weighted least squares (exact; for tests and small problems)."""
+    """mu(o) = A o + b, fitted by weighted least squares (exact; for tests and small problems). A: (dU, dO), b: (dU,)."""
 
     A: np.ndarray
     b: np.ndarray
 
+    def __post_init__(self):
+        object.__setattr__(self, "A", validate.array("A", self.A, ndim=2))
+        object.__setattr__(self, "b", validate.array("b", self.b, (self.A.shape[0],)))
+
     def __call__(self, X):
-        return np.asarray(X, dtype=float) @ self.A.T + self.b
+        return validate.array("X", X, (None, self.A.shape[1])) @ self.A.T + self.b
 
     def fit(self, X, U, W, rng=None, reg=1e-9):
-        """argmin sum_n (A x_n + b - u_n)^T W_n (A x_n + b - u_n); X (M,dX), U (M,dU), W (M,dU,dU)."""
-        Z = np.concatenate([X, np.ones((len(X), 1))], axis=1)  # theta = [A b] (dU, dX+1), vec row-major
+        """argmin sum_n (A x_n + b - u_n)^T W_n (A x_n + b - u_n); X (M,dO), U (M,dU), W (M,dU,dU)."""
+        X = validate.array("X", X, (None, self.A.shape[1]))
+        U = validate.array("U", U, (len(X), self.A.shape[0]))
+        W = validate.array("W", W, (len(X), U.shape[1], U.shape[1]))
+        Z = np.concatenate([X, np.ones((len(X), 1))], axis=1)  # theta = [A b] (dU, dO+1), vec row-major
         dU, dZ = U.shape[1], Z.shape[1]
         H = np.einsum("nij,nk,nl->ikjl", W, Z, Z).reshape(dU * dZ, dU * dZ)
         g = np.einsum("nij,nj,nk->ik", W, U, Z).reshape(-1)
@@ -57,12 +73,18 @@ class LinearPolicy:
 
 @dataclass(frozen=True, eq=False)
 class NetworkPolicy:
-    """mu_theta(x) by an ``mlp.Network``, retrained (warm-started) at every policy step."""
+    """mu_theta(o) by an ``mlp.Network``, retrained (warm-started) at every policy step."""
 
     net: mlp.Network
     iterations: int = 2000
     batch_size: int = 25
     lr: float = 1e-3
+
+    def __post_init__(self):
+        if not isinstance(self.net, mlp.Network):
+            raise TypeError(f"net must be an mlp.Network (mlp.init(dO, dU, rng)), got {type(self.net).__name__}")
+        validate.count("iterations", self.iterations, 1), validate.count("batch_size", self.batch_size, 1)
+        validate.positive("lr", self.lr)
 
     def __call__(self, X):
         return mlp.forward(self.net, X)
@@ -73,23 +95,89 @@ class NetworkPolicy:
         return NetworkPolicy(net, self.iterations, self.batch_size, self.lr)
 
 
+@dataclass(frozen=True, eq=False)
+class GaussianPolicy:
+    """pi(u|x) = N(mean(o(x)), Sigma_pi): what guided policy search trains and returns.
+
+    mean: a ``LinearPolicy``, ``NetworkPolicy`` or anything with ``__call__(O) -> (n, dU)`` and
+    ``fit(O, U, W, rng)``; Sigma_pi: (dU, dU) (None before the first policy step); observe: the
+    policy's input o = observe(X) for states X (n, dX) -> (n, dO) (None: o = x).
+    ``policy(X)`` is the mean action (n, dU); ``act(t, x, rng)`` samples u, as a controller does.
+    """
+
+    mean: object
+    Sigma_pi: np.ndarray = None
+    observe: object = None
+
+    def __post_init__(self):
+        if not (callable(self.mean) and hasattr(self.mean, "fit")):
+            raise TypeError(f"policy must have __call__(X) and fit(X, U, W, rng), got {type(self.mean).__name__}")
+        if self.observe is not None and not callable(self.observe):
+            raise TypeError(f"observe must be a function of the states X (n, dX), got {type(self.observe).__name__}")
+        if self.Sigma_pi is not None:
+            object.__setattr__(self, "Sigma_pi", validate.array("Sigma_pi", self.Sigma_pi, ndim=2))
+            object.__setattr__(self, "chol", validate.cholesky("Sigma_pi", self.Sigma_pi))
+
+    def inputs(self, X):
+        """The policy's input o(x) for states X (n, dX): (n, dO)."""
+        X = validate.array("X", X, ndim=2)
+        O = X if self.observe is None else np.asarray(self.observe(X), dtype=float)
+        if O.ndim != 2 or len(O) != len(X):
+            raise ValueError(f"observe must map states (n, dX) to inputs (n, dO); it mapped {X.shape} to {O.shape}")
+        return O
+
+    def __call__(self, X):
+        return self.mean(self.inputs(X))
+
+    def act(self, t, x, rng):
+        if self.Sigma_pi is None:
+            raise ValueError("Sigma_pi is None: the policy has not had a policy step yet")
+        u = self(np.asarray(x, dtype=float)[None])[0]
+        return u + self.chol @ validate.rng("rng", rng).standard_normal(len(u))
+
+
 def synthetic_states(controller, dynamics, n, rng):
     """States drawn from the marginals p(x_t) of ``controller`` under ``dynamics``: (T, n, dX)."""
     validate.rng("rng", rng)
+    n = validate.count("n", n, 1)
     mu, Sigma = forward(controller, dynamics)
     dX = controller.dX
     L = np.linalg.cholesky(Sigma[:, :dX, :dX] + 1e-10 * np.eye(dX))
     return mu[:, None, :dX] + np.einsum("tij,tnj->tni", L, rng.standard_normal((controller.T, n, dX)))
 
 
+def _lam(lam, controllers):
+    """Check lam: (I, T) >= 0 with a positive sum, for a non-empty list of controllers."""
+    if not controllers:
+        raise ValueError("controllers must hold at least one controller")
+    lam = validate.array("lam", lam, (len(controllers), controllers[0].T))
+    if np.any(lam < 0) or not lam.sum() > 0:
+        raise ValueError("lam must be >= 0 with a positive sum (the multipliers lambda_it)")
+    return lam
+
+
 def policy_covariance(controllers, lam):
     """Sigma_pi = (sum_{i,t} lambda_it C_it^-1 / sum lambda)^-1: (dU, dU). lam: (I, T)."""
+    lam = _lam(lam, list(controllers))
     P = sum(np.einsum("t,tij->ij", l, c.inv_C) for c, l in zip(controllers, lam))
     return np.linalg.inv(P / np.sum(lam))
 
 
+def _states(name, states, controller):
+    if not isinstance(controller, LinearGaussianController):
+        raise TypeError(f"controller must be a LinearGaussianController, got {type(controller).__name__}")
+    return validate.array(name, states, (controller.T, None, controller.dX))
+
+
 def policy_kl(policy, Sigma_pi, controller, states):
-    """E_{p(x_t)} KL(pi(u|x) || p(u|x)) per step, by averaging over states (T, M, dX): (T,)."""
+    """E_{p(x_t)} KL(pi(u|x) || p(u|x)) per step, by averaging over states (T, M, dX): (T,).
+
+    policy: the mean action as a function of the states, (n, dX) -> (n, dU); Sigma_pi: (dU, dU)
+    positive definite.
+    """
+    states = _states("states", states, controller)
+    Sigma_pi = validate.array("Sigma_pi", Sigma_pi, (controller.dU, controller.dU))
+    validate.cholesky("Sigma_pi", Sigma_pi)
     diff = policy(states.reshape(-1, states.shape[-1])).reshape(*states.shape[:2], -1) \
         - (np.einsum("tux,tmx->tmu", controller.K, states) + controller.k[:, None])
     P = controller.inv_C
@@ -100,93 +188,100 @@ def policy_kl(policy, Sigma_pi, controller, states):
 
 def linearize(policy, states, reg=1e-6):
     """pi's mean fitted as K~_t x + k~_t over states (T, M, dX) of each step: (K~ (T,dU,dX), k~ (T,dU))."""
+    states = validate.array("states", states, ndim=3)
     T, M, dX = states.shape
     U = policy(states.reshape(-1, dX)).reshape(T, M, -1)
     Z = np.concatenate([states, np.ones((T, M, 1))], axis=2)
     ZZ = np.einsum("tmi,tmj->tij", Z, Z)
-    ridge = reg * np.einsum("tii->t", ZZ)[:, None, None] / (dX + 1) * np.eye(dX + 1)
+    ridge = validate.positive("reg", reg) * np.einsum("tii->t", ZZ)[:, None, None] / (dX + 1) * np.eye(dX + 1)
     theta = np.linalg.solve(ZZ + ridge, np.einsum("tmi,tmu->tiu", Z, U))  # (T, dX+1, dU)
     return np.swapaxes(theta[:, :dX], 1, 2), theta[:, dX]
 
 
-@dataclass
-class GPSState:
-    """The policy and the dual variables lambda: (I, T)."""
+def policy_step(policy, controllers, states, lam, rng, observe=None):
+    """Line 3 of Algorithm 1: the weighted regression on states[i] (T, M, dX) of each controller.
 
-    policy: object
-    Sigma_pi: np.ndarray
-    lam: np.ndarray
-    history: History = field(default_factory=History)
-
-
-def policy_step(policy, controllers, states, lam, rng):
-    """Line 3 of Algorithm 1: the weighted regression on states (I, T, M, dX) of the controllers.
-
-    Returns (new policy, Sigma_pi). Targets: each controller's mean action K x + k; weights
-    lambda_it C_it^-1 (a sample's share of the KL objective).
+    policy: the mean model (``LinearPolicy``, ``NetworkPolicy``), fitted on the inputs
+    ``observe(x)`` (None: x). Returns (new policy, Sigma_pi). Targets: each controller's mean
+    action K x + k; weights lambda_it C_it^-1 (a sample's share of the KL objective).
     """
+    controllers = list(controllers)
+    lam = _lam(lam, controllers)
+    if len(states) != len(controllers):
+        raise ValueError(f"states ({len(states)}) and controllers ({len(controllers)}) must have the same length")
+    pi = GaussianPolicy(policy, None, observe)
     X, U, W = [], [], []
-    for c, S, l in zip(controllers, states, lam):
-        M = S.shape[1]
+    for i, (c, S, l) in enumerate(zip(controllers, states, lam)):
+        S = _states(f"states[{i}]", S, c)
         X.append(S.reshape(-1, c.dX))
         U.append((np.einsum("tux,tmx->tmu", c.K, S) + c.k[:, None]).reshape(-1, c.dU))
-        W.append(np.repeat(l[:, None, None] * c.inv_C, M, axis=0))
-    return policy.fit(np.concatenate(X), np.concatenate(U), np.concatenate(W), rng), policy_covariance(controllers, lam)
+        W.append(np.repeat(l[:, None, None] * c.inv_C, S.shape[1], axis=0))
+    return policy.fit(pi.inputs(np.concatenate(X)), np.concatenate(U), np.concatenate(W), rng), \
+        policy_covariance(controllers, lam)
 
 
-def train(env, cost, controllers, policy, iterations, rng, conditions=None, inner=2, alpha=1.0, lam0=1e-2,
-          n_synthetic=50, epsilon=1.0, n_samples=5, adaptive_epsilon=True, adaptive_samples=True, eps_min=None,
-          eps_max=None, n_min=2, n_max=20, prior_trajectories=20, prior_options=None, callback=None):
-    """Algorithm 1. Returns (GPSState with the trained policy, controllers).
-
-    policy: a ``LinearPolicy`` or ``NetworkPolicy`` (anything with ``__call__(X)`` and
-    ``fit(X, U, W, rng)``); inner: policy/trajectory alternations per dual step; alpha: the dual
-    step size (cost units per nat); lam0: the initial lambda; n_synthetic: synthetic states per
-    controller and time step (Section V-B: 50), added to the real samples' states (0 = real
-    samples only). The other arguments are those of ``minigps.trajopt.train``. History rows carry
-    ``policy_kl`` (sum over t of the paper's KL) and ``lambda`` (mean over t) as well.
-    ``callback(iteration, gps_state, controllers)`` runs after each iteration; returning True stops
-    the run there.
-    """
-    settings, states, conditions = setup(controllers, rng, conditions, epsilon, n_samples, adaptive_epsilon,
-                                         adaptive_samples, eps_min, eps_max, n_min, n_max, prior_trajectories,
-                                         prior_options)
-    alpha, lam0 = validate.positive("alpha", alpha, allow_zero=True), validate.positive("lam0", lam0)
-    T = states[0].controller.T
-    gps = GPSState(policy, None, np.full((len(states), T), lam0))
-    for it in range(int(iterations)):
-        for cond, s in zip(conditions, states):
-            fit_condition(env, cost, cond, s, rng, settings)
-        current = [s.controller for s in states]
-        for _ in range(max(1, int(inner))):
-            X = [_training_states(c, s, n_synthetic, rng) for c, s in zip(current, states)]
-            gps.policy, gps.Sigma_pi = policy_step(gps.policy, current, X, gps.lam, rng)
-            updates = [_trajectory_step(gps, i, s, x) for i, (s, x) in enumerate(zip(states, X))]
-            current = [new for new, _ in updates]
-        for i, (cond, s, (new, info)) in enumerate(zip(conditions, states, updates)):
-            kl = policy_kl(gps.policy, gps.Sigma_pi, new, synthetic_states(new, s.fit["dynamics"], max(n_synthetic, 10), rng))
-            row = finish_condition(env, cond, s, new, info, it, settings)
-            row.update(policy_kl=float(kl.sum()), **{"lambda": float(gps.lam[i].mean())})
-            gps.history.rows.append(row)
-            gps.lam[i] += alpha * np.maximum(kl, 0.0)
-        if callback is not None and callback(it, gps, [s.controller for s in states]) is True:
-            break
-    return gps, [s.controller for s in states]
-
-
-def _training_states(controller, s, n_synthetic, rng):
-    """The real samples' states and n_synthetic draws from p(x_t) per step: (T, N + n_synthetic, dX)."""
-    real = np.swapaxes(s.fit["X"], 0, 1)
+def training_states(controller, state, n_synthetic, rng):
+    """The real samples' states (``state.fit.X``) and n_synthetic draws from p(x_t) of ``controller``
+    under ``state.fit.dynamics``, per step: (T, N + n_synthetic, dX)."""
+    real = np.swapaxes(state.fit.X, 0, 1)
     if n_synthetic <= 0:
         return real
-    return np.concatenate([real, synthetic_states(controller, s.fit["dynamics"], n_synthetic, rng)], axis=1)
+    return np.concatenate([real, synthetic_states(controller, state.fit.dynamics, n_synthetic, rng)], axis=1)
 
 
-def _trajectory_step(gps, i, s, states):
-    """Line 4: the KL-constrained update of p_i (bound epsilon around the sampled controller) with
-    the cost l - lambda_t log pi~(u|x) and entropy weight lambda_t (see the module docstring)."""
-    K, k = linearize(gps.policy, states)
-    pi = LinearGaussianController(K, k, np.broadcast_to(gps.Sigma_pi, (len(k),) + gps.Sigma_pi.shape))
-    lam = gps.lam[i]
-    return kl_update(s.controller, s.fit["dynamics"], s.fit["cost"] + neg_log_prob(pi) * lam, s.epsilon,
-                     eta=s.eta, nu=lam)
+def trajectory_step(policy, lam, state, states):
+    """Line 4: the KL-constrained update of p_i (bound state.epsilon around the sampled controller
+    state.controller, under state.fit) with the cost l - lambda_t log pi~(u|x) and entropy weight
+    lambda_t (see the module docstring). policy: a ``GaussianPolicy``; lam: (T,); states: (T, M, dX)
+    where pi is linearised. Returns ``kl_update``'s (controller, UpdateInfo)."""
+    K, k = linearize(policy, states)
+    pi = LinearGaussianController(K, k, np.broadcast_to(policy.Sigma_pi, (len(k),) + policy.Sigma_pi.shape))
+    return kl_update(state.controller, state.fit.dynamics, state.fit.cost + neg_log_prob(pi) * lam, state.epsilon,
+                     eta=state.eta, nu=lam)
+
+
+def iteration(env, cost, states, policy, rng, settings, it=0, conditions=None):
+    """One iteration of Algorithm 1 for all conditions. Returns (new states, rows, new policy).
+
+    states: one ``trajopt.ConditionState`` per condition (their ``lam`` None: ``settings.lam0``);
+    policy: a ``GaussianPolicy``. Sample and fit each condition; ``settings.inner`` times a policy
+    step and a trajectory step from the sampled controllers; then the dual step
+    lambda_it += alpha KL_it, with the KL on fresh synthetic states of the updated controllers.
+    Rows are ``trajopt.Row`` with ``policy_kl`` and ``lam`` (the lambda the step used).
+    """
+    conditions = range(len(states)) if conditions is None else conditions
+    states = [fit_condition(env, cost, cond, s, rng, settings) for cond, s in zip(conditions, states)]
+    lam = np.array([np.full(s.controller.T, settings.lam0) if s.lam is None else s.lam for s in states])
+    current = [s.controller for s in states]
+    for _ in range(settings.inner):
+        X = [training_states(c, s, settings.n_synthetic, rng) for c, s in zip(current, states)]
+        mean, Sigma_pi = policy_step(policy.mean, current, X, lam, rng, policy.observe)
+        policy = GaussianPolicy(mean, Sigma_pi, policy.observe)
+        updates = [trajectory_step(policy, l, s, x) for l, s, x in zip(lam, states, X)]
+        current = [new for new, _ in updates]
+    new_states, rows = [], []
+    for cond, s, l, (new, info) in zip(conditions, states, lam, updates):
+        S = synthetic_states(new, s.fit.dynamics, max(settings.n_synthetic, 10), rng)
+        kl = policy_kl(policy, policy.Sigma_pi, new, S)
+        s, row = finish_condition(env, cond, s, new, info, it, settings)
+        rows.append(replace(row, policy_kl=float(kl.sum()), lam=float(l.mean())))
+        new_states.append(replace(s, lam=l + settings.alpha * np.maximum(kl, 0.0)))
+    return tuple(new_states), tuple(rows), policy
+
+
+def train(env, cost, controllers, policy, settings, rng, conditions=None, observe=None, callback=None):
+    """Algorithm 1; returns a ``trajopt.Result`` whose ``policy`` is the trained ``GaussianPolicy``.
+
+    policy: the mean model to train (a ``LinearPolicy`` or ``NetworkPolicy``: ``__call__(O)`` and
+    ``fit(O, U, W, rng)``), on the inputs ``observe(X)`` (states (n, dX) -> (n, dO); None: the
+    state itself). The other arguments are those of ``minigps.trajopt.train``, with
+    ``Settings.inner``, ``alpha``, ``lam0`` and ``n_synthetic`` in use; ``callback(iteration,
+    result)`` likewise. History rows carry ``policy_kl`` and ``lam`` as well.
+    """
+    states, conditions = _start(env, cost, controllers, settings, rng, conditions, callback)
+    pi = GaussianPolicy(policy, None, observe)
+    u = np.asarray(pi(np.zeros((1, env.dX))))
+    if u.shape != (1, env.dU):
+        raise ValueError(f"policy maps one state to an action of shape {u.shape[1:]}, expected ({env.dU},)")
+    return _loop(lambda it, states, pi: iteration(env, cost, states, pi, rng, settings, it, conditions),
+                 states, pi, settings, callback)

@@ -11,18 +11,23 @@ is what the paper leaves to the user:
 - the initial controller: a joint PD holding the start pose, with torque noise of standard
   deviation ``noise`` times each joint's torque limit (one variance for all joints starves the
   weak wrist of exploration or shakes the strong shoulder);
-- the loop's settings: N = 3 samples per iteration, initial epsilon = 5 (total KL over the
-  T = 60 steps), 8 iterations (24 samples), GMM prior over the last 20 trajectories.
+- the loop's settings, ``RECIPE``: N = 3 samples per iteration, initial epsilon = 5 (total KL over
+  the T = 60 steps) adapted, N fixed, 8 iterations (24 samples), GMM prior over the last 20
+  trajectories (the other fields are ``minigps.trajopt.Settings``' defaults; chapter 09's guided
+  policy search uses them too).
 Measured (seeds 0-5, 5 stochastic test rollouts per check): every run of both tasks succeeded
 5/5 after at most 21 samples and stayed so to 24.
 """
+from dataclasses import replace
+
 import numpy as np
 
 from minigps import cost as costs
-from minigps.trajopt import pd_controller, train
-
 from minigps import validate as _checks  # the public input checks shared with the algorithm
+from minigps.trajopt import Settings, pd_controller, train
 from .control import rollout
+
+RECIPE = Settings(iterations=8, epsilon=5.0, n_samples=3, adaptive_epsilon=True, adaptive_samples=False)
 
 
 def task_cost(env, final_weight=10.0, torque_weight=1e-2, velocity_weight=1e-3, w=1.0, v=1.0, alpha=1e-5):
@@ -49,15 +54,19 @@ def start_controller(env, condition=0, noise=0.1, kp=2.0, kd=0.5):
 
 def learn(env, rng, conditions=None, iterations=8, n_samples=3, epsilon=5.0, adaptive_epsilon=True,
           adaptive_samples=False, noise=0.1, cost=None, callback=None, **options):
-    """Learn linear-Gaussian controllers for ``conditions`` (default: all) from scratch.
+    """Learn linear-Gaussian controllers for ``conditions`` (default: all) from scratch with the recipe.
 
-    Returns (controllers, history) of ``minigps.trajopt.train``; ``options`` go to it too.
+    Returns (controllers, history): the ``Result``'s of ``minigps.trajopt.train``, run with
+    ``RECIPE`` changed by the arguments (``options``: other ``Settings`` fields, e.g. eps_max);
+    ``callback(iteration, result)`` as in ``train``.
     """
     conditions = list(range(len(env.conditions))) if conditions is None else list(conditions)
     cost = task_cost(env) if cost is None else cost
     init = [start_controller(env, c, noise) for c in conditions]
-    return train(env, cost, init, iterations, rng, conditions=conditions, epsilon=epsilon, n_samples=n_samples,
-                 adaptive_epsilon=adaptive_epsilon, adaptive_samples=adaptive_samples, callback=callback, **options)
+    settings = replace(RECIPE, iterations=iterations, n_samples=n_samples, epsilon=epsilon,
+                       adaptive_epsilon=adaptive_epsilon, adaptive_samples=adaptive_samples, **options)
+    result = train(env, cost, init, settings, rng, conditions=conditions, callback=callback)
+    return result.controllers, result.history
 
 
 def successes(env, policy, condition, seeds, offset=None):

@@ -44,9 +44,9 @@ def samples_to_success(env, seed, budget=BUDGET, **settings):
 
     found = []
 
-    def callback(iteration, controllers, history):
-        used = int(history.samples_used()[-1])
-        if used <= budget and successes(env, controllers[0], 0, TEST_SEEDS) == 5:
+    def callback(iteration, result):
+        used = int(result.history.samples_used()[-1])
+        if used <= budget and successes(env, result.controllers[0], 0, TEST_SEEDS) == 5:
             found.append(used)
         if found or used >= budget:
             raise _Stop

@@ -5,7 +5,7 @@ import pytest
 from minigps import gps, mlp
 from minigps.linear_gaussian import LinearGaussianController
 from minigps.marginals import forward
-from minigps.trajopt import initial_controller, sample
+from minigps.trajopt import Settings, initial_controller, sample
 from problems import random_controller, random_dynamics
 from test_trajopt import PointMass, quadratic_cost
 
@@ -76,38 +76,30 @@ def test_linearize_is_exact_for_a_linear_policy():
     np.testing.assert_allclose(k, np.broadcast_to(policy.b, k.shape), atol=1e-4)
 
 
-class PolicyController:
-    def __init__(self, policy, Sigma):
-        self.policy, self.L = policy, np.linalg.cholesky(Sigma)
-
-    def act(self, t, x, rng):
-        return self.policy(x[None])[0] + self.L @ rng.standard_normal(len(self.L))
-
-
 @pytest.fixture(scope="module")
 def point_mass_gps():
     env = PointMass()
     env.starts = [np.array([1.0, -0.5]), np.array([-0.6, 0.8]), np.array([0.7, 0.9])]
     cost = quadratic_cost(env)
     init = [initial_controller(env.T, env.dX, env.dU, variance=1.0) for _ in env.starts]
-    state, controllers = gps.train(env, cost, init, gps.LinearPolicy(np.zeros((2, 4)), np.zeros(2)), 15,
-                                   np.random.default_rng(0))
-    return env, cost, state, controllers
+    result = gps.train(env, cost, init, gps.LinearPolicy(np.zeros((2, 4)), np.zeros(2)), Settings(iterations=15),
+                       np.random.default_rng(0))
+    return env, cost, result
 
 
 def test_gps_drives_the_policy_kl_to_zero(point_mass_gps):
-    env, cost, state, controllers = point_mass_gps
-    kl = state.history.column("policy_kl").reshape(15, 3)
+    env, cost, result = point_mass_gps
+    kl = result.history.column("policy_kl").reshape(15, 3)
     print("policy KL per iteration (sum over conditions):", np.round(kl.sum(1), 3))
     assert kl[-1].sum() < 0.05 * kl.max(0).sum()
     assert np.all(kl[-1] < 0.05)
-    assert np.all(np.diff(state.history.column("lambda").reshape(15, 3), axis=0) >= 0)
+    assert np.all(np.diff(result.history.column("lam").reshape(15, 3), axis=0) >= 0)
 
 
 def test_policy_cost_approaches_the_controllers(point_mass_gps):
-    env, cost, state, controllers = point_mass_gps
-    for cond, c in enumerate(controllers):
-        X, U = sample(env, PolicyController(state.policy, state.Sigma_pi), cond, 200, np.random.default_rng(1))
+    env, cost, result = point_mass_gps
+    for cond, c in enumerate(result.controllers):
+        X, U = sample(env, result.policy, cond, 200, np.random.default_rng(1))
         Xc, Uc = sample(env, c, cond, 200, np.random.default_rng(1))
         own, traj = cost(X, U).sum(1).mean(), cost(Xc, Uc).sum(1).mean()
         print(f"condition {cond}: policy {own:.3f}, controller {traj:.3f}")

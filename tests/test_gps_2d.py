@@ -10,24 +10,18 @@ all five test positions for the lego block, 4/5 and four 5/5 for the ring).
 """
 import numpy as np
 
+from dataclasses import replace
+
 from minigps import gps, mlp
 from minigps_worlds import PegInSlot, start_controller, successes, task_cost
+from minigps_worlds.learning import RECIPE
 
 CM = 0.01
 CENTRE = np.array([0.40, -0.20])
 HALF = np.array([8.0, 4.0]) * CM
 TRAIN_T = [CENTRE + HALF * s for s in ([-1, -1], [1, -1], [-1, 1], [1, 1])]
 TEST_T = [CENTRE + HALF * s for s in ([0, 0], [0.5, 0.5], [-0.5, 0.5], [0.5, -0.5], [-0.5, -0.5])]
-SETTINGS = dict(epsilon=5.0, n_samples=3, adaptive_samples=False, inner=2, alpha=1.0, lam0=0.01,
-                n_synthetic=50)
-
-
-class PolicyController:
-    def __init__(self, policy, Sigma_pi):
-        self.policy, self.L = policy, np.linalg.cholesky(Sigma_pi)
-
-    def act(self, t, x, rng):
-        return self.policy(x[None])[0] + self.L @ rng.standard_normal(len(self.L))
+SETTINGS = replace(RECIPE, iterations=10, inner=2, alpha=1.0, lam0=0.01, n_synthetic=50)
 
 
 def test_network_policy_succeeds_at_every_unseen_test_position():
@@ -36,14 +30,14 @@ def test_network_policy_succeeds_at_every_unseen_test_position():
     rng = np.random.default_rng(0)
     init = [start_controller(env, c) for c in train]
     policy = gps.NetworkPolicy(mlp.init(env.dX, env.dU, rng), iterations=1500)
-    state, controllers = gps.train(env, task_cost(env), init, policy, 10, rng, conditions=list(train), **SETTINGS)
-    pi = PolicyController(state.policy, state.Sigma_pi)
+    result = gps.train(env, task_cost(env), init, policy, SETTINGS, rng, conditions=list(train))
+    pi = result.policy
     on_train = [successes(env, pi, c, range(5)) for c in train]
     on_test = [successes(env, pi, c, range(5)) for c in test]
-    kl = state.history.column("policy_kl").reshape(10, 4)
+    kl = result.history.column("policy_kl").reshape(10, 4)
     print("policy successes of 5: training positions", on_train, "test positions", on_test,
           "; final policy KL per condition", np.round(kl[-1], 1))
     assert all(n >= 4 for n in on_test)
     assert sum(on_train) >= 16
-    assert np.all(np.diff(state.history.column("lambda").reshape(10, 4), axis=0) >= 0)
+    assert np.all(np.diff(result.history.column("lam").reshape(10, 4), axis=0) >= 0)
     assert kl[-1].mean() < 0.5 * kl.max(axis=0).mean()  # the violation ends well below its peaks

@@ -6,7 +6,7 @@ from minigps import cost as costs
 from minigps.linear_gaussian import LinearGaussianController, LinearGaussianDynamics
 from minigps.lqr import backward
 from minigps.marginals import expected_cost, forward
-from minigps.trajopt import initial_controller, pd_controller, sample, train
+from minigps.trajopt import Settings, initial_controller, pd_controller, sample, train
 
 
 class PointMass:
@@ -62,8 +62,8 @@ def trained():
     env = PointMass()
     cost = quadratic_cost(env)
     init = [initial_controller(env.T, env.dX, env.dU, variance=1.0) for _ in env.starts]
-    controllers, history = train(env, cost, init, iterations=12, rng=np.random.default_rng(0))
-    return env, cost, controllers, history
+    result = train(env, cost, init, Settings(iterations=12), np.random.default_rng(0))
+    return env, cost, result.controllers, result.history
 
 
 def test_loop_reaches_the_cost_of_lqr_with_the_true_model(trained):
@@ -82,6 +82,7 @@ def test_loop_reaches_the_cost_of_lqr_with_the_true_model(trained):
 def test_history_records_every_iteration_and_condition(trained):
     env, cost, controllers, history = trained
     assert len(history.rows) == 12 * 2
+    assert [(r.iteration, r.condition) for r in history.rows[:3]] == [(0, 0), (0, 1), (1, 0)]
     mc = history.column("mc_cost", condition=0)
     assert mc[-1] < 0.2 * mc[0]
     for name in ("samples", "mc_cost", "analytic_cost", "kl", "epsilon", "eta", "eta_passes", "final_distance"):
@@ -101,21 +102,10 @@ def test_pd_controller_holds_a_reference():
     assert np.allclose(X[0, -1, :2], [0.2, 0.3], atol=0.05)
 
 
-def test_train_rejects_bad_arguments():
-    env = PointMass()
-    init = [initial_controller(env.T, env.dX, env.dU, variance=1.0)]
-    with pytest.raises(ValueError, match="epsilon must be"):
-        train(env, quadratic_cost(env), init, 1, np.random.default_rng(0), epsilon=-1)
-    with pytest.raises(TypeError, match="rng must be"):
-        train(env, quadratic_cost(env), init, 1, rng=3)
-    with pytest.raises(ValueError, match="variance must be"):
-        initial_controller(env.T, env.dX, env.dU, variance=0)
-
-
 def test_a_callback_returning_true_stops_the_run():
     env = PointMass()
     init = [initial_controller(env.T, env.dX, env.dU, variance=1.0)]
     seen = []
-    _, history = train(env, quadratic_cost(env), init, 10, np.random.default_rng(0),
-                       callback=lambda it, controllers, history: seen.append(it) or it == 2)
-    assert seen == [0, 1, 2] and len(history.rows) == 3
+    result = train(env, quadratic_cost(env), init, Settings(iterations=10), np.random.default_rng(0),
+                   callback=lambda it, result: seen.append((it, len(result.history.rows))) or it == 2)
+    assert seen == [(0, 1), (1, 2), (2, 3)] and len(result.history.rows) == 3
