@@ -41,7 +41,7 @@ from . import validate, mlp
 from .kl_update import kl_update, neg_log_prob
 from .linear_gaussian import LinearGaussianController
 from .marginals import forward
-from .trajopt import _loop, _start, finish_condition, fit_condition
+from .trajopt import _check_step, _loop, _start, finish_condition, fit_condition
 
 
 @dataclass(frozen=True, eq=False)
@@ -223,6 +223,8 @@ def policy_step(policy, controllers, states, lam, rng, observe=None):
 def training_states(controller, state, n_synthetic, rng):
     """The real samples' states (``state.fit.X``) and n_synthetic draws from p(x_t) of ``controller``
     under ``state.fit.dynamics``, per step: (T, N + n_synthetic, dX)."""
+    if state.fit is None:
+        raise ValueError("state.fit is None: call trajopt.fit_condition first")
     real = np.swapaxes(state.fit.X, 0, 1)
     if n_synthetic <= 0:
         return real
@@ -234,7 +236,12 @@ def trajectory_step(policy, lam, state, states):
     state.controller, under state.fit) with the cost l - lambda_t log pi~(u|x) and entropy weight
     lambda_t (see the module docstring). policy: a ``GaussianPolicy``; lam: (T,); states: (T, M, dX)
     where pi is linearised. Returns ``kl_update``'s (controller, UpdateInfo)."""
-    K, k = linearize(policy, states)
+    if not isinstance(policy, GaussianPolicy) or policy.Sigma_pi is None:
+        raise TypeError("policy must be a GaussianPolicy with Sigma_pi (the result of a policy step)")
+    if state.fit is None:
+        raise ValueError("state.fit is None: call trajopt.fit_condition first")
+    lam = validate.array("lam", lam, (state.controller.T,))
+    K, k = linearize(policy, _states("states", states, state.controller))
     pi = LinearGaussianController(K, k, np.broadcast_to(policy.Sigma_pi, (len(k),) + policy.Sigma_pi.shape))
     return kl_update(state.controller, state.fit.dynamics, state.fit.cost + neg_log_prob(pi) * lam, state.epsilon,
                      eta=state.eta, nu=lam)
@@ -249,6 +256,9 @@ def iteration(env, cost, states, policy, rng, settings, it=0, conditions=None):
     lambda_it += alpha KL_it, with the KL on fresh synthetic states of the updated controllers.
     Rows are ``trajopt.Row`` with ``policy_kl`` and ``lam`` (the lambda the step used).
     """
+    if not isinstance(policy, GaussianPolicy):
+        raise TypeError(f"policy must be a GaussianPolicy, got {type(policy).__name__}")
+    _check_step(states, settings)
     conditions = range(len(states)) if conditions is None else conditions
     states = [fit_condition(env, cost, cond, s, rng, settings) for cond, s in zip(conditions, states)]
     lam = np.array([np.full(s.controller.T, settings.lam0) if s.lam is None else s.lam for s in states])
@@ -280,7 +290,10 @@ def train(env, cost, controllers, policy, settings, rng, conditions=None, observ
     """
     states, conditions = _start(env, cost, controllers, settings, rng, conditions, callback)
     pi = GaussianPolicy(policy, None, observe)
-    u = np.asarray(pi(np.zeros((1, env.dX))))
+    try:
+        u = np.asarray(pi(np.zeros((1, env.dX))))
+    except ValueError as e:
+        raise ValueError(f"policy cannot take the (observed) state: {e}") from None
     if u.shape != (1, env.dU):
         raise ValueError(f"policy maps one state to an action of shape {u.shape[1:]}, expected ({env.dU},)")
     return _loop(lambda it, states, pi: iteration(env, cost, states, pi, rng, settings, it, conditions),

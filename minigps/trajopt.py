@@ -146,29 +146,21 @@ class Settings:
     n_synthetic: int = 50
 
     def __post_init__(self):
-        checked = dict(iterations=validate.count("iterations", self.iterations),
-                       epsilon=validate.positive("epsilon", self.epsilon),
-                       n_samples=validate.count("n_samples", self.n_samples, 1),
-                       n_min=validate.count("n_min", self.n_min, 1), n_max=validate.count("n_max", self.n_max, 1),
-                       prior_trajectories=validate.count("prior_trajectories", self.prior_trajectories, 1),
-                       inner=validate.count("inner", self.inner, 1), alpha=validate.positive("alpha", self.alpha, True),
-                       lam0=validate.positive("lam0", self.lam0), n_synthetic=validate.count("n_synthetic", self.n_synthetic))
-        for name in ("eps_min", "eps_max"):
+        for name, low in dict(iterations=0, n_samples=1, n_min=1, n_max=1, prior_trajectories=1, inner=1,
+                              n_synthetic=0).items():
+            object.__setattr__(self, name, validate.count(name, getattr(self, name), low))
+        for name in ("epsilon", "eps_min", "eps_max", "alpha", "lam0"):
             if getattr(self, name) is not None:
-                checked[name] = validate.positive(name, getattr(self, name))
+                object.__setattr__(self, name, validate.positive(name, getattr(self, name), name == "alpha"))
         for name in ("adaptive_epsilon", "adaptive_samples"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise TypeError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if not isinstance(self.prior_options, Mapping):
             raise TypeError(f"prior_options must be a dict of fit_prior's keyword arguments, got {self.prior_options!r}")
-        checked["prior_options"] = dict(self.prior_options)
-        for name, value in checked.items():
-            object.__setattr__(self, name, value)
-        lo, hi = self.epsilon_bounds()
-        if lo > hi:
-            raise ValueError(f"eps_min ({lo:g}) must not exceed eps_max ({hi:g})")
-        if self.n_min > self.n_max:
-            raise ValueError(f"n_min ({self.n_min}) must not exceed n_max ({self.n_max})")
+        object.__setattr__(self, "prior_options", dict(self.prior_options))
+        for low, high, lo, hi in (("eps_min", "eps_max", *self.epsilon_bounds()), ("n_min", "n_max", self.n_min, self.n_max)):
+            if lo > hi:
+                raise ValueError(f"{low} ({lo:g}) must not exceed {high} ({hi:g})")
 
     def epsilon_bounds(self):
         """(eps_min, eps_max), with the defaults epsilon / 100 and epsilon * 100 filled in."""
@@ -362,6 +354,7 @@ def iteration(env, cost, states, rng, settings, it=0, conditions=None):
     ``ConditionState`` and one ``Row`` per condition. Built from ``fit_condition`` (steps 1-4),
     ``kl_update`` (step 5) and ``finish_condition`` (its bookkeeping).
     """
+    _check_step(states, settings)
     new, rows = [], []
     for cond, s in zip(range(len(states)) if conditions is None else conditions, states):
         s = fit_condition(env, cost, cond, s, rng, settings)
@@ -370,6 +363,14 @@ def iteration(env, cost, states, rng, settings, it=0, conditions=None):
         new.append(s)
         rows.append(row)
     return tuple(new), tuple(rows)
+
+
+def _check_step(states, settings):
+    if not isinstance(settings, Settings):
+        raise TypeError(f"settings must be a minigps.trajopt.Settings, got {type(settings).__name__}")
+    for i, s in enumerate(states):
+        if not isinstance(s, ConditionState):
+            raise TypeError(f"states[{i}] must be a ConditionState, got {type(s).__name__}")
 
 
 def fit_condition(env, cost, cond, s, rng, settings):
@@ -398,6 +399,8 @@ def finish_condition(env, cond, s, new, info, it, settings):
     Returns (the new ``ConditionState``, its History ``Row``).
     """
     fit, n = s.fit, s.n_samples
+    if fit is None:
+        raise ValueError("s.fit is None: call fit_condition before finish_condition")
     predicted = float(expected_cost(*forward(new, fit.dynamics), fit.cost).sum())  # next l_{k-1}^k
     final = float("nan")
     if hasattr(env, "index") and "point_err" in env.index:

@@ -117,3 +117,161 @@ def test_network_policy_fits_the_controllers():
     err = policy(test) - (test @ c.K[0].T + c.k[0])
     print("network policy RMS error", np.sqrt((err**2).mean()))
     assert np.sqrt((err**2).mean()) < 0.1
+
+
+class SensorPointMass(PointMass):
+    """The point mass with two more state entries, a noisy sensor reading the policy is not given."""
+
+    dX = 6
+    starts = [np.array([1.0, -0.5]), np.array([-0.6, 0.8]), np.array([0.7, 0.9])]
+
+    def reset(self, condition, rng):
+        return np.concatenate([super().reset(condition, rng), 0.1 * rng.standard_normal(2)])
+
+    def step(self, u):
+        return np.concatenate([super().step(u), 0.1 * self.rng.standard_normal(2)])
+
+
+def test_a_policy_that_sees_only_part_of_the_state_trains_and_linearises_consistently():
+    env = SensorPointMass()
+    init = [initial_controller(env.T, env.dX, env.dU, variance=1.0) for _ in env.starts]
+    result = gps.train(env, quadratic_cost(env), init, gps.LinearPolicy(np.zeros((2, 4)), np.zeros(2)),
+                       Settings(iterations=12), np.random.default_rng(0), observe=lambda X: X[:, :4])
+    pi = result.policy
+    assert pi.mean.A.shape == (2, 4)
+    kl = result.history.column("policy_kl").reshape(12, 3)
+    print("policy KL per iteration (sum over conditions), policy without the sensor:", np.round(kl.sum(1), 3))
+    assert kl[-1].sum() < 0.05 * kl.max(0).sum()
+    # the linearisation in x: the policy's gains on the state it sees, zero on the sensor it does not
+    K, k = gps.linearize(pi, np.random.default_rng(1).standard_normal((env.T, 40, env.dX)))
+    np.testing.assert_allclose(K[..., :4], np.broadcast_to(pi.mean.A, K[..., :4].shape), atol=1e-4)
+    np.testing.assert_allclose(K[..., 4:], 0.0, atol=1e-4)
+    np.testing.assert_allclose(k, np.broadcast_to(pi.mean.b, k.shape), atol=1e-4)
+    for cond, c in enumerate(result.controllers):
+        X, U = sample(env, pi, cond, 200, np.random.default_rng(1))
+        Xc, Uc = sample(env, c, cond, 200, np.random.default_rng(1))
+        assert quadratic_cost(env)(X, U).sum(1).mean() < 1.05 * quadratic_cost(env)(Xc, Uc).sum(1).mean()
+
+
+def test_one_gps_iteration_from_its_pieces_is_the_loop():
+    """gps.iteration, spelled out with its public pieces, gives the same controllers, policy and multipliers."""
+    from minigps.trajopt import ConditionState, fit_condition, finish_condition
+    env, settings = PointMass(), Settings(n_samples=3, inner=1, n_synthetic=5)
+    cost = quadratic_cost(env)
+    states = [ConditionState(initial_controller(env.T, env.dX, env.dU, variance=1.0), 1.0, 3) for _ in env.starts]
+    pi0 = gps.GaussianPolicy(gps.LinearPolicy(np.zeros((2, 4)), np.zeros(2)))
+    want, _, want_pi = gps.iteration(env, cost, states, pi0, np.random.default_rng(3), settings)
+    rng = np.random.default_rng(3)
+    fitted = [fit_condition(env, cost, c, s, rng, settings) for c, s in enumerate(states)]
+    lam = np.full((2, env.T), settings.lam0)
+    S = [gps.training_states(s.controller, s, 5, rng) for s in fitted]
+    mean, Sigma_pi = gps.policy_step(pi0.mean, [s.controller for s in fitted], S, lam, rng)
+    pi = gps.GaussianPolicy(mean, Sigma_pi)
+    for c, s, l, x, w in zip(range(2), fitted, lam, S, want):
+        new, info = gps.trajectory_step(pi, l, s, x)
+        kl = gps.policy_kl(pi, Sigma_pi, new, gps.synthetic_states(new, s.fit.dynamics, 10, rng))
+        got, _ = finish_condition(env, c, s, new, info, 0, settings)
+        np.testing.assert_array_equal(got.controller.K, w.controller.K)
+        np.testing.assert_array_equal(l + kl, w.lam)
+    np.testing.assert_array_equal(pi.mean.A, want_pi.mean.A)
+    np.testing.assert_array_equal(Sigma_pi, want_pi.Sigma_pi)
+
+
+def _c(T=4, dX=3, dU=2):
+    return LinearGaussianController.constant(T, np.zeros((dU, dX)), np.zeros(dU), np.eye(dU))
+
+
+def _lin(dU=2, dO=3):
+    return gps.LinearPolicy(np.zeros((dU, dO)), np.zeros(dU))
+
+
+def _gps_train(**kw):
+    env = PointMass()
+    args = dict(env=env, cost=quadratic_cost(env), controllers=[initial_controller(40, 4, 2, 1.0)],
+                policy=_lin(2, 4), settings=Settings(iterations=1), rng=np.random.default_rng(0))
+    args.update(kw)
+    return gps.train(**args)
+
+
+def _state_with_fit():
+    from minigps.trajopt import ConditionState, fit_condition
+    env = PointMass()
+    s = ConditionState(initial_controller(40, 4, 2, 1.0), 1.0, 2)
+    return fit_condition(env, quadratic_cost(env), 0, s, np.random.default_rng(0), Settings())
+
+
+RNG = np.random.default_rng
+S = np.zeros((4, 5, 3))
+GOOD_SIGMA = np.eye(2)
+
+BAD_INPUTS = [  # (what a careless user calls, the error type, a pattern the message must contain)
+    (lambda: gps.policy_kl(_lin(), -np.eye(2), _c(), S), ValueError, "Sigma_pi must be positive definite"),
+    (lambda: gps.policy_kl(_lin(), np.array([[1.0, 2.0], [2.0, 1.0]]), _c(), S), ValueError, "Sigma_pi"),
+    (lambda: gps.policy_kl(_lin(), np.array([[1.0, 0.5], [0.0, 1.0]]), _c(), S), ValueError, "Sigma_pi must be symm"),
+    (lambda: gps.policy_kl(_lin(), np.eye(3), _c(), S), ValueError, "Sigma_pi must have shape"),
+    (lambda: gps.policy_kl(_lin(), np.full((2, 2), np.nan), _c(), S), ValueError, "Sigma_pi"),
+    (lambda: gps.policy_kl(_lin(), GOOD_SIGMA, _c(), np.zeros((4, 5, 2))), ValueError, "states must have shape"),
+    (lambda: gps.policy_kl(_lin(), GOOD_SIGMA, _c(), np.zeros((3, 5, 3))), ValueError, "states must have shape"),
+    (lambda: gps.policy_kl(_lin(), GOOD_SIGMA, _c(), np.zeros((4, 3))), ValueError, "states"),
+    (lambda: gps.policy_kl(_lin(), GOOD_SIGMA, np.eye(2), S), TypeError, "controller"),
+    (lambda: gps.policy_covariance([_c()], np.zeros((1, 4))), ValueError, "lam must be >= 0 with a positive sum"),
+    (lambda: gps.policy_covariance([_c()], -np.ones((1, 4))), ValueError, "lam"),
+    (lambda: gps.policy_covariance([_c()], np.ones(4)), ValueError, "lam must have shape"),
+    (lambda: gps.policy_covariance([_c(), _c()], np.ones((1, 4))), ValueError, "lam must have shape"),
+    (lambda: gps.policy_covariance([], np.ones((0, 4))), ValueError, "controllers"),
+    (lambda: gps.policy_covariance([_c()], np.full((1, 4), np.nan)), ValueError, "lam"),
+    (lambda: gps.policy_step(_lin(), [_c()], [S, S], np.ones((1, 4)), RNG(0)), ValueError, "states"),
+    (lambda: gps.policy_step(_lin(), [_c()], [np.zeros((4, 5, 2))], np.ones((1, 4)), RNG(0)), ValueError,
+     r"states\[0\] must have shape"),
+    (lambda: gps.policy_step(_lin(), [_c()], [S], np.zeros((1, 4)), RNG(0)), ValueError, "lam"),
+    (lambda: gps.policy_step(_lin(), [_c()], [S], np.ones((1, 4)), RNG(0), observe=lambda X: X[:2]), ValueError,
+     "observe"),
+    (lambda: gps.LinearPolicy(np.zeros(3), np.zeros(2)), ValueError, r"\bA must"),
+    (lambda: gps.LinearPolicy(np.zeros((2, 3)), np.zeros(3)), ValueError, r"\bb must have shape"),
+    (lambda: _lin()(np.zeros((5, 4))), ValueError, r"\bX must have shape"),
+    (lambda: _lin().fit(np.zeros((5, 3)), np.zeros((5, 2)), np.ones((5, 2))), ValueError, r"\bW must have shape"),
+    (lambda: _lin().fit(np.zeros((5, 3)), np.zeros((4, 2)), np.ones((5, 2, 2))), ValueError, r"\bU must have shape"),
+    (lambda: gps.NetworkPolicy("net"), TypeError, "net"),
+    (lambda: gps.NetworkPolicy(mlp.init(3, 2, RNG(0)), lr=0.0), ValueError, "lr"),
+    (lambda: gps.NetworkPolicy(mlp.init(3, 2, RNG(0)), iterations=0), ValueError, "iterations"),
+    (lambda: gps.NetworkPolicy(mlp.init(3, 2, RNG(0)), batch_size=0), ValueError, "batch_size"),
+    (lambda: gps.GaussianPolicy(lambda X: X), TypeError, "policy"),
+    (lambda: gps.GaussianPolicy(_lin(), -np.eye(2)), ValueError, "Sigma_pi"),
+    (lambda: gps.GaussianPolicy(_lin(), observe="x[:2]"), TypeError, "observe"),
+    (lambda: gps.GaussianPolicy(_lin(), GOOD_SIGMA, observe=lambda X: X[0])(np.zeros((5, 3))), ValueError, "observe"),
+    (lambda: gps.GaussianPolicy(_lin()).act(0, np.zeros(3), RNG(0)), ValueError, "Sigma_pi"),
+    (lambda: gps.GaussianPolicy(_lin(), GOOD_SIGMA).act(0, np.zeros(3), 0), TypeError, "rng"),
+    (lambda: gps.GaussianPolicy(_lin(), GOOD_SIGMA)(np.full((1, 3), np.nan)), ValueError, r"\bX contains NaN"),
+    (lambda: gps.synthetic_states(random_controller(RNG(0), T=8), random_dynamics(RNG(0), T=8), 0, RNG(0)),
+     ValueError, r"\bn must"),
+    (lambda: gps.synthetic_states(random_controller(RNG(0), T=8), random_dynamics(RNG(0), T=8), 5, 0),
+     TypeError, "rng"),
+    (lambda: gps.linearize(_lin(), np.zeros((4, 3))), ValueError, "states must have 3 dimensions"),
+    (lambda: gps.linearize(_lin(), S, reg=-1.0), ValueError, "reg"),
+    (lambda: gps.training_states(_c(), __import__("minigps").trajopt.ConditionState(_c(), 1.0, 2), 5, RNG(0)),
+     ValueError, "fit"),
+    (lambda: gps.trajectory_step(gps.GaussianPolicy(_lin(2, 4), GOOD_SIGMA), np.ones(3), _state_with_fit(),
+                                 np.zeros((40, 5, 4))), ValueError, "lam must have shape"),
+    (lambda: gps.trajectory_step(_lin(2, 4), np.ones(40), _state_with_fit(), np.zeros((40, 5, 4))), TypeError, "policy"),
+    (lambda: gps.trajectory_step(gps.GaussianPolicy(_lin(2, 4), GOOD_SIGMA), np.ones(40), _state_with_fit(),
+                                 np.zeros((40, 5, 3))), ValueError, "states must have shape"),
+    (lambda: gps.iteration(PointMass(), quadratic_cost(PointMass()), [], _lin(2, 4), RNG(0), Settings()), TypeError,
+     "policy"),
+    (lambda: _gps_train(policy=_lin(3, 4)), ValueError, "policy maps one state to an action of shape"),
+    (lambda: _gps_train(policy=_lin(2, 3)), ValueError, "policy cannot take the"),
+    (lambda: _gps_train(policy=gps.NetworkPolicy(mlp.init(3, 2, RNG(0)))), ValueError, "policy cannot take the"),
+    (lambda: _gps_train(policy=lambda X: X), TypeError, "policy"),
+    (lambda: _gps_train(observe=3), TypeError, "observe"),
+    (lambda: _gps_train(policy=_lin(2, 2), observe=lambda X: X[:, :2].T), ValueError, "observe"),
+    (lambda: _gps_train(controllers=[]), ValueError, "controllers"),
+    (lambda: _gps_train(controllers=[initial_controller(50, 4, 2, 1.0)]), ValueError, r"controllers\[0\] has T"),
+    (lambda: _gps_train(settings=15), TypeError, "settings"),
+    (lambda: _gps_train(settings=Settings(iterations=1, lam0=-1.0)), ValueError, "lam0"),
+    (lambda: _gps_train(rng=None), TypeError, "rng"),
+]
+
+
+@pytest.mark.parametrize("call, error, names", BAD_INPUTS, ids=[f"case{i}" for i in range(len(BAD_INPUTS))])
+def test_bad_input_raises_a_clear_error_naming_it(call, error, names):
+    with pytest.raises(error, match=names):
+        call()
