@@ -33,10 +33,6 @@ CONFIGS = {
 TASKS = ["peg", "ring"]
 
 
-class _Stop(Exception):
-    """Raised by the callback to end a learning run early."""
-
-
 def samples_to_success(env, seed, budget=BUDGET, **settings):
     """Total samples when the controller first passes 5/5 test rollouts, or None if not within budget."""
     import numpy as np
@@ -44,17 +40,13 @@ def samples_to_success(env, seed, budget=BUDGET, **settings):
 
     found = []
 
-    def callback(iteration, result):
+    def callback(iteration, result):  # returning True ends the run
         used = int(result.history.samples_used()[-1])
         if used <= budget and successes(env, result.controllers[0], 0, TEST_SEEDS) == 5:
             found.append(used)
-        if found or used >= budget:
-            raise _Stop
+        return bool(found) or used >= budget
 
-    try:
-        learn(env, np.random.default_rng(seed), iterations=budget, n_samples=3, callback=callback, **settings)
-    except _Stop:
-        pass
+    learn(env, np.random.default_rng(seed), iterations=budget, n_samples=3, callback=callback, **settings)
     return found[0] if found else None
 
 
