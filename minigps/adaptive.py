@@ -27,9 +27,12 @@ from . import validate
 
 
 def _cost(name, value):
-    v = float(value)
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        v = np.nan
     if not np.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
     return v
 
 
@@ -79,12 +82,6 @@ def new_epsilon(epsilon, cost_prev_prev, cost_prev_new, cost_new_new, eps_min, e
     return min(max(epsilon * factor, eps_min), eps_max)
 
 
-def _count(name, value):
-    if isinstance(value, bool) or not float(value).is_integer() or value < 1:
-        raise ValueError(f"{name} must be a positive integer, got {value!r}")
-    return int(value)
-
-
 def sample_count_change(analytic_cost, mc_mean, mc_std):
     """+1, -1 or 0: the paper's sample-count heuristic (Section IV-C).
 
@@ -92,10 +89,9 @@ def sample_count_change(analytic_cost, mc_mean, mc_std):
     (undefined, one sample) gives +1.
     """
     gap = abs(_cost("analytic_cost", analytic_cost) - _cost("mc_mean", mc_mean))
-    std = float(mc_std)
-    if np.isnan(std):
+    if isinstance(mc_std, (float, np.floating)) and np.isnan(mc_std):
         return 1
-    validate.positive("mc_std", std, allow_zero=True)
+    std = validate.positive("mc_std", mc_std, allow_zero=True)
     return 1 if gap > std else (-1 if gap <= 0.5 * std else 0)
 
 
@@ -108,7 +104,7 @@ def new_sample_count(n, analytic_cost, mc_costs, n_min, n_max):
     deviation" (not the standard error of the mean); with one rollout it is undefined and the
     count increases.
     """
-    n, n_min, n_max = _count("n", n), _count("n_min", n_min), _count("n_max", n_max)
+    n, n_min, n_max = (validate.count(k, v, 1) for k, v in (("n", n), ("n_min", n_min), ("n_max", n_max)))
     if n_min > n_max:
         raise ValueError(f"n_min must be <= n_max, got {n_min} > {n_max}")
     if isinstance(mc_costs, tuple):

@@ -150,12 +150,6 @@ def _nonnegative(name, value):
     return a
 
 
-def _count(name, value):
-    if isinstance(value, bool) or int(value) != value or value < 1:
-        raise ValueError(f"{name} must be a positive integer, got {value!r}")
-    return int(value)
-
-
 def _indices(name, idx, n):
     """Resolve a slice / int / index array / mask into distinct integer indices into range(n)."""
     if isinstance(idx, slice) and any(b is not None and not -n <= b <= n for b in (idx.start, idx.stop)):
@@ -177,7 +171,7 @@ class Cost:
     """
 
     def __init__(self, terms, T, dX, dU):
-        self.T, self.dX, self.dU = (_count(n, s) for n, s in (("T", T), ("dX", dX), ("dU", dU)))
+        self.T, self.dX, self.dU = (validate.count(n, s, 1) for n, s in (("T", T), ("dX", dX), ("dU", dU)))
         self.terms = list(terms)
         self._blocks = []
         for j, term in enumerate(self.terms):

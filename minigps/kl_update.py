@@ -25,7 +25,7 @@ import numpy as np
 from . import validate
 from .linear_gaussian import LinearGaussianController
 from .lqr import NotPositiveDefiniteError, backward
-from .marginals import kl_divergence
+from .marginals import _check_pair, kl_divergence
 from .quadratic import QuadraticCost
 
 
@@ -59,16 +59,24 @@ class UpdateInfo:
 
 
 def kl_update(prev, dynamics, cost, epsilon, eta=1.0, nu=0.0, tol=0.1, eta_min=1e-8, eta_max=1e16, max_passes=30):
-    """Return (new LinearGaussianController, UpdateInfo) with KL(p || p_prev) within tol * epsilon of epsilon.
+    """Return (new LinearGaussianController, UpdateInfo) with (1 - tol) epsilon <= KL(p || p_prev) <= epsilon.
 
     prev: the previous controller p_hat (T, dU, dX); dynamics: LinearGaussianDynamics fitted around
     it; cost: QuadraticCost (T, dZ, dZ) - the task cost plus any extra quadratic terms (guided
     policy search adds its policy term here); epsilon: bound on the total KL over the trajectory;
     eta: warm start (pass the previous iteration's eta); nu: entropy weight, a scalar >= 0 or
     (T,) (0 in the paper's trajectory optimization; lambda_t in guided policy search).
+    The search stops at the first pass in that band (it aims at (1 - tol/2) epsilon), so the bound
+    holds; a pass above epsilon is kept only if ``max_passes`` runs out, and then by at most tol.
     """
     if not isinstance(prev, LinearGaussianController):
         raise TypeError(f"prev must be a LinearGaussianController, got {type(prev).__name__}")
+    _check_pair(prev, dynamics)
+    if not isinstance(cost, QuadraticCost):
+        raise TypeError(f"cost must be a QuadraticCost, got {type(cost).__name__}")
+    dZ = prev.dX + prev.dU
+    if cost.C.shape != (prev.T, dZ, dZ):
+        raise ValueError(f"cost must have C of shape {(prev.T, dZ, dZ)} to match prev, got {cost.C.shape}")
     epsilon = validate.positive("epsilon", epsilon)
     if np.ndim(nu):
         nu = validate.array("nu", nu, (prev.T,))
@@ -77,41 +85,43 @@ def kl_update(prev, dynamics, cost, epsilon, eta=1.0, nu=0.0, tol=0.1, eta_min=1
     else:
         nu = validate.positive("nu", nu, allow_zero=True)
     tol = validate.positive("tol", tol)
+    if tol >= 1:
+        raise ValueError(f"tol must be < 1 (a fraction of epsilon), got {tol!r}")
     eta_min, eta_max = validate.positive("eta_min", eta_min), validate.positive("eta_max", eta_max)
+    if eta_min > eta_max:
+        raise ValueError(f"eta_min must be <= eta_max, got {eta_min:g} > {eta_max:g}")
+    max_passes = validate.count("max_passes", max_passes, 1)
     eta = min(max(validate.positive("eta", eta, allow_zero=True), eta_min), eta_max)
     nll = neg_log_prob(prev)
-    trace, solutions = [], {}
+    trace, solutions, target = [], {}, epsilon * (1 - tol / 2)
 
     def solve(eta):
         try:
             new, _ = backward(dynamics, cost + eta * nll, temperature=eta + nu)
-        except NotPositiveDefiniteError:
+        except NotPositiveDefiniteError as err:
             trace.append((eta, np.inf))
-            return np.inf
+            return np.inf, err.t
         kl = float(kl_divergence(new, prev, dynamics).sum())
         trace.append((eta, kl))
         solutions[eta] = (new, kl)
-        return kl
-
-    def done(kl):
-        return abs(kl - epsilon) <= tol * epsilon
+        return kl, None
 
     def finish(eta, converged, active=True):
         new, kl = solutions[eta]
         return new, UpdateInfo(eta, kl, epsilon, len(trace), converged, active, trace)
 
     if np.all(nu > 0):  # the unconstrained solution (eta = 0) may already satisfy the bound
-        if solve(0.0) <= epsilon * (1 + tol):
+        if solve(0.0)[0] <= epsilon:
             return finish(0.0, True, active=False)
-    lo = hi = None  # (log eta, log(KL/epsilon)) where KL is too large / small enough
+    lo = hi = None  # (log eta, log(KL/target)) where KL is too large / small enough
     last_side, points = None, []
     log_eta = np.log(eta)
     while len(trace) < max_passes:
-        kl = solve(np.exp(log_eta))
-        if done(kl):
+        kl, bad_t = solve(np.exp(log_eta))
+        if (1 - tol) * epsilon <= kl <= epsilon:
             return finish(np.exp(log_eta), True)
-        g = np.log(kl / epsilon) if np.isfinite(kl) else np.inf
-        side = "lo" if g > 0 else "hi"
+        g = np.log(kl / target) if np.isfinite(kl) else np.inf
+        side = "lo" if kl > epsilon else "hi"
         if side == last_side:  # Illinois: the end kept twice in a row counts half
             if side == "lo" and hi is not None:
                 hi = (hi[0], hi[1] / 2)
@@ -125,37 +135,46 @@ def kl_update(prev, dynamics, cost, epsilon, eta=1.0, nu=0.0, tol=0.1, eta_min=1
         if np.isfinite(g):
             points.append((log_eta, g))
         if hi is None and log_eta >= np.log(eta_max):
+            if not points:
+                raise ValueError(f"cost is not convex in u: Q_uu is not positive definite (at t={bad_t}) even "
+                                 f"at eta = eta_max = {eta_max:g}, where the KL term adds eta C_prev^-1")
             raise ValueError(f"no eta <= eta_max = {eta_max:g} satisfies KL <= epsilon = {epsilon:g}")
         if lo is None and log_eta <= np.log(eta_min):  # constraint inactive even at the smallest eta
             return finish(np.exp(log_eta), True, active=False)
         log_eta = _next_log_eta(lo, hi, points, np.log(eta_min), np.log(eta_max))
-    # No convergence within the budget: return the best solution that satisfies the bound.
-    feasible = [e for e, (_, kl) in solutions.items() if kl <= epsilon * (1 + tol)]
-    best = max(feasible, key=lambda e: solutions[e][1])
-    return finish(best, False)
+    # No convergence within the budget: the feasible solution closest to the bound, else one within tol.
+    ok = [e for e, (_, kl) in solutions.items() if kl <= epsilon * (1 + tol)]
+    if not ok:
+        raise ValueError(f"no pass of max_passes = {max_passes} reached KL <= (1 + tol) epsilon = {(1 + tol) * epsilon:g} (smallest KL "
+                         f"{min((k for _, k in trace), default=np.inf):.3g}); raise max_passes or epsilon")
+    return finish(max(ok, key=lambda e: (solutions[e][1] <= epsilon, -abs(solutions[e][1] - epsilon))), False)
 
 
 def _next_log_eta(lo, hi, points, log_min, log_max):
     """The next trial log eta from the bracket ends lo (KL > epsilon) and hi (KL <= epsilon).
 
-    Each end is (log eta, log(KL/epsilon)); ``points`` lists every finite (log eta, log(KL/eps))
-    tried. log KL is close to linear in log eta, so a secant step is accurate. Before there is a
-    bracket, the secant through the last two points extrapolates (slope -2 with one point:
-    KL ~ 1/eta^2 for large eta), at most a factor 1000 in eta per pass; after a non-PD Q_uu,
-    eta is raised tenfold.
+    Each end is (log eta, log(KL/target)); ``points`` lists every finite (log eta, log(KL/target))
+    tried. log KL is close to linear in log eta, so a secant step through the last two points is
+    accurate: inside a bracket it is taken when it falls strictly inside, otherwise regula falsi on
+    the ends (halved Illinois-style by the caller). Before there is a bracket, the secant
+    extrapolates (slope -2 with one point: KL ~ 1/eta^2 for large eta), at most a factor 1000 in
+    eta per pass; after a non-PD Q_uu, eta is raised tenfold.
     """
+    slope = -2.0
+    if len(points) >= 2 and points[-2][0] != points[-1][0]:
+        s = (points[-1][1] - points[-2][1]) / (points[-1][0] - points[-2][0])
+        if s < 0:
+            slope = min(s, -0.05)
     if lo is not None and hi is not None:
         (a, ga), (b, gb) = lo, hi
+        x = points[-1][0] - points[-1][1] / slope if len(points) >= 2 else np.nan
+        if min(a, b) < x < max(a, b):
+            return x
         x = 0.5 * (a + b) if not np.isfinite(ga) else a - ga * (b - a) / (gb - ga)
         margin = 0.05 * abs(b - a)
         return x if min(a, b) + margin < x < max(a, b) - margin else 0.5 * (a + b)
     if hi is None and not np.isfinite(lo[1]):
         return min(lo[0] + np.log(10.0), log_max)
     x0, g0 = points[-1]
-    slope = -2.0
-    if len(points) >= 2 and points[-2][0] != x0:
-        s = (g0 - points[-2][1]) / (x0 - points[-2][0])
-        if s < 0:
-            slope = min(s, -0.05)
     step = np.clip(-g0 / slope, -np.log(1e3), np.log(1e3))
     return float(np.clip(x0 + step, log_min, log_max))

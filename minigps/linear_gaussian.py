@@ -39,12 +39,14 @@ class LinearGaussianController:
     def __post_init__(self):
         K = validate.array("K", self.K, ndim=3)
         T, dU, dX = K.shape
+        if min(K.shape) < 1:
+            raise ValueError(f"K must have shape (T, dU, dX) with T, dU, dX >= 1, got {K.shape}")
         k = validate.array("k", self.k, (T, dU))
-        C = validate.array("C", self.C, (T, dU, dU))
+        C = validate.symmetric("C", validate.array("C", self.C, (T, dU, dU)))
         object.__setattr__(self, "K", K)
         object.__setattr__(self, "k", k)
-        object.__setattr__(self, "C", 0.5 * (C + np.swapaxes(C, 1, 2)))
-        object.__setattr__(self, "chol_C", validate.cholesky("C", self.C))
+        object.__setattr__(self, "C", C)
+        object.__setattr__(self, "chol_C", validate.cholesky("C", C))
 
     @property
     def T(self):
@@ -72,17 +74,20 @@ class LinearGaussianController:
 
     def mean(self, t, x):
         """Mean action K_t x + k_t for one state x: (dX,) or a batch (N, dX)."""
-        x = np.asarray(x, dtype=float)
+        t, x = _step(t, self.T, "T"), validate.array("x", x)
+        if x.ndim not in (1, 2) or x.shape[-1] != self.dX:
+            raise ValueError(f"x must have shape ({self.dX},) or (N, {self.dX}), got {x.shape}")
         return x @ self.K[t].T + self.k[t]
 
     def act(self, t, x, rng):
         """Sample u_t ~ p(u_t | x_t) with an explicit ``np.random.Generator``: (dU,)."""
         validate.rng("rng", rng)
-        return self.mean(t, x) + self.chol_C[t] @ rng.standard_normal(self.dU)
+        return self.mean(t, validate.array("x", x, (self.dX,))) + self.chol_C[t] @ rng.standard_normal(self.dU)
 
     @classmethod
     def constant(cls, T, K, k, C):
         """A controller with the same K: (dU, dX), k: (dU,), C: (dU, dU) at every step."""
+        T = validate.count("T", T, 1)
         K, k, C = (np.asarray(a, dtype=float) for a in (K, k, C))
         return cls(np.repeat(K[None], T, 0), np.repeat(k[None], T, 0), np.repeat(C[None], T, 0))
 
@@ -104,18 +109,15 @@ class LinearGaussianDynamics:
     def __post_init__(self):
         F = validate.array("F", self.F, ndim=3)
         Tm1, dX, dXU = F.shape
-        if dXU <= dX:
-            raise ValueError(f"F must have shape (T-1, dX, dX+dU) with dU >= 1, got {F.shape}")
+        if dXU <= dX or dX < 1:
+            raise ValueError(f"F must have shape (T-1, dX, dX+dU) with dX, dU >= 1, got {F.shape}")
         f = validate.array("f", self.f, (Tm1, dX))
         noise = validate.array("noise", self.noise, (Tm1, dX, dX))
         mu0 = validate.array("mu0", self.mu0, (dX,))
         Sigma0 = validate.array("Sigma0", self.Sigma0, (dX, dX))
-        for name, S in (("noise", noise), ("Sigma0", Sigma0)):
-            S = 0.5 * (S + np.swapaxes(S, -1, -2))
-            scale = 1e-9 * (1.0 + np.abs(S).max(initial=0.0))
-            if np.linalg.eigvalsh(S).min(initial=0.0) < -scale:
-                raise ValueError(f"{name} must be positive semi-definite")
-            object.__setattr__(self, name, S)
+        x_scale = np.max(np.abs(np.vstack([mu0, np.sqrt(np.abs(np.diag(Sigma0))), f])), axis=0)  # |x_i|
+        object.__setattr__(self, "noise", validate.psd("noise", noise, x_scale))
+        object.__setattr__(self, "Sigma0", validate.psd("Sigma0", Sigma0, x_scale))
         object.__setattr__(self, "F", F)
         object.__setattr__(self, "f", f)
         object.__setattr__(self, "mu0", mu0)
@@ -134,6 +136,8 @@ class LinearGaussianDynamics:
 
     def step(self, t, x, u, rng=None):
         """Next state mean F_t [x; u] + f_t, plus a noise sample when ``rng`` is given."""
+        t = _step(t, self.T - 1, "T-1")
+        x, u = validate.array("x", x, (self.dX,)), validate.array("u", u, (self.dU,))
         mean = self.F[t] @ np.concatenate([x, u]) + self.f[t]
         if rng is None:
             return mean
@@ -143,11 +147,22 @@ class LinearGaussianDynamics:
     @classmethod
     def time_invariant(cls, T, A, B, c=None, noise=None, mu0=None, Sigma0=None):
         """Dynamics x' = A x + B u + c with the same noise at every step (all optional but A, B)."""
-        A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
+        T = validate.count("T", T, 1)
+        A = validate.array("A", A, ndim=2)
         dX = A.shape[0]
-        c = np.zeros(dX) if c is None else np.asarray(c, dtype=float)
-        noise = np.zeros((dX, dX)) if noise is None else np.asarray(noise, dtype=float)
+        A, B = validate.array("A", A, (dX, dX)), validate.array("B", B, (dX, None))
+        if B.shape[1] < 1:
+            raise ValueError(f"B must have shape (dX, dU) with dU >= 1, got {B.shape}")
+        c = np.zeros(dX) if c is None else validate.array("c", c, (dX,))
+        noise = np.zeros((dX, dX)) if noise is None else validate.array("noise", noise, (dX, dX))
         mu0 = np.zeros(dX) if mu0 is None else mu0
         Sigma0 = np.zeros((dX, dX)) if Sigma0 is None else Sigma0
         F = np.repeat(np.hstack([A, B])[None], T - 1, 0)
         return cls(F, np.repeat(c[None], T - 1, 0), np.repeat(noise[None], T - 1, 0), mu0, Sigma0)
+
+
+def _step(t, n, bound):
+    """A time index t in [0, n) (``bound`` names n in the message)."""
+    if isinstance(t, (bool, np.bool_)) or not isinstance(t, (int, np.integer)) or not 0 <= t < n:
+        raise ValueError(f"t must be an integer time step in [0, {bound} = {n}), got {t!r}")
+    return int(t)

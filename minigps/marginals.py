@@ -6,6 +6,7 @@ between two controllers' trajectory distributions that share the dynamics.
 """
 import numpy as np
 
+from . import validate
 from .linear_gaussian import LinearGaussianController, LinearGaussianDynamics
 from .quadratic import QuadraticCost
 
@@ -52,9 +53,8 @@ def expected_cost(mu, Sigma, cost):
     """
     if not isinstance(cost, QuadraticCost):
         raise TypeError(f"cost must be a QuadraticCost, got {type(cost).__name__}")
-    mu, Sigma = np.asarray(mu, dtype=float), np.asarray(Sigma, dtype=float)
-    if mu.shape != cost.c.shape or Sigma.shape != cost.C.shape:
-        raise ValueError(f"mu {mu.shape} and Sigma {Sigma.shape} must match the cost's {cost.c.shape}, {cost.C.shape}")
+    mu, Sigma = validate.array("mu", mu, cost.c.shape), validate.array("Sigma", Sigma, cost.C.shape)
+    Sigma = validate.psd("Sigma", Sigma, mu)
     return 0.5 * np.einsum("tij,tji->t", cost.C, Sigma) + cost(mu)
 
 
@@ -64,6 +64,8 @@ def kl_divergence(new, old, dynamics):
     With shared dynamics the trajectory KL is sum_t E_{p(x_t)} KL(p(u_t|x_t) || p_old(u_t|x_t)),
     and each term is, with P = C_old^-1, dK = K - K_old, dk = k - k_old, x_t ~ N(m, S):
     1/2 [tr(P C) - dU + log|C_old| - log|C| + (dK m + dk)^T P (dK m + dk) + tr(dK^T P dK S)].
+    Negative values at rounding level (1e-6 of the terms' magnitudes) become 0; a clearly
+    negative one (a sign error, an inconsistent controller) raises ``ValueError``.
     """
     _check_pair(new, dynamics)
     _check_pair(old, dynamics)
@@ -73,7 +75,12 @@ def kl_divergence(new, old, dynamics):
     P = old.inv_C
     dK, dk = new.K - old.K, new.k - old.k
     dm = np.einsum("tij,tj->ti", dK, m) + dk
-    kl = 0.5 * (np.einsum("tij,tji->t", P, new.C) - new.dU + old.logdet_C - new.logdet_C
-                + np.einsum("ti,tij,tj->t", dm, P, dm)
-                + np.einsum("tji,tjk,tki->t", dK, P, dK @ S))
+    terms = (np.einsum("tij,tji->t", P, new.C), -new.dU, old.logdet_C, -new.logdet_C,
+             np.einsum("ti,tij,tj->t", dm, P, dm), np.einsum("tji,tjk,tki->t", dK, P, dK @ S))
+    kl = 0.5 * sum(terms)
+    rounding = 1e-6 * sum(np.abs(a) for a in terms)  # relative to the terms that cancel
+    if np.any(kl < -rounding):
+        t = int(np.argmax(kl < -rounding))
+        raise ValueError(f"KL(new || old) = {kl[t]:.3g} < 0 at t={t}, beyond rounding: new or old is inconsistent "
+                         "(a covariance and its cached inverse or log-determinant disagree)")
     return np.maximum(kl, 0.0)

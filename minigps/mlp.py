@@ -7,7 +7,10 @@ a = log(z + 1); the soft rectifier meant is the softplus a = log(1 + exp(z)), co
 authors' later code uses) and the identity are available for comparison. The input is whitened,
 x_w = (x - x_mean) / x_std, with the statistics of the training inputs stored in the network and
 std floored at 1e-3 (as in the authors' code), so that states measured in metres, radians and
-newton-metres (or a constant dimension) need no care from the caller.
+newton-metres need no care from the caller. An input without spread in the data (std below the
+floor, e.g. a target coordinate that is the same in every sample) gets first-layer weights of 0 and
+no training updates: with random weights on it, a 0.01 change of a constant input moved a trained
+network's output by several units.
 
 Layers use row vectors: h_{l+1} = a(h_l W_l + b_l) with W_l: (d_l, d_{l+1}), b_l: (d_{l+1},); the last
 layer has no activation. Parameters are plain arrays, ``net.params = ((W_0, b_0), ..., (W_L, b_L))``.
@@ -28,12 +31,6 @@ from . import validate
 
 ACTIVATIONS = ("softplus", "relu", "linear")
 STD_FLOOR = 1e-3
-
-
-def _count(name, value, minimum):
-    if isinstance(value, bool) or not float(value).is_integer() or int(value) < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
 
 
 def _act(name, z):
@@ -110,15 +107,18 @@ def init(dIn, dOut, rng, hidden=(40, 40), activation="softplus", X=None, U=None,
     scale for rectifiers; it trained softplus nets markedly faster than Glorot's 2 / (d_l + d_{l+1}))
     and N(0, 0.01 / d_l) for the output layer, so that the fresh policy is close to a constant.
     Biases are zero, except that the output bias is the mean of U: (N, dOut) when given. Whitening
-    comes from X: (N, dIn) when given, otherwise it is the identity (mean 0, std 1).
+    comes from X: (N, dIn) when given, otherwise it is the identity (mean 0, std 1); the weights of
+    X's columns with std < std_floor are 0.
     """
     validate.rng("rng", rng)
-    sizes = [_count("dIn", dIn, 1)] + [_count(f"hidden[{i}]", h, 1) for i, h in enumerate(hidden)]
-    sizes.append(_count("dOut", dOut, 1))
+    sizes = [validate.count("dIn", dIn, 1)] + [validate.count(f"hidden[{i}]", h, 1) for i, h in enumerate(hidden)]
+    sizes.append(validate.count("dOut", dOut, 1))
     mean, std = ((np.zeros(sizes[0]), np.ones(sizes[0])) if X is None
                  else whitening(validate.array("X", X, (None, sizes[0])), std_floor))
     gains = [2.0] * (len(sizes) - 2) + [0.01]
     params = [(rng.standard_normal((a, b)) * np.sqrt(g / a), np.zeros(b)) for a, b, g in zip(sizes, sizes[1:], gains)]
+    if X is not None:
+        params[0][0][_flat(X, std_floor)] = 0.0
     if U is not None:
         params[-1] = (params[-1][0], validate.array("U", U, (None, sizes[-1])).mean(axis=0))
     return Network(tuple(params), mean, std, activation)
@@ -129,11 +129,20 @@ def rewhiten(net, X, std_floor=STD_FLOOR):
 
     For warm starts when the training set changes between GPS iterations: with new statistics
     (m', s'), W_0' = diag(s'/s) W_0 and b_0' = b_0 + ((m' - m)/s) W_0 give the same first layer.
+    The weights of X's columns with std < std_floor become 0 (mu is unchanged on X, where they are
+    constant).
     """
-    mean, std = whitening(validate.array("X", X, (None, net.dIn)), std_floor)
+    X = validate.array("X", X, (None, net.dIn))
+    mean, std = whitening(X, std_floor)
     W, b = net.params[0]
     first = ((std / net.x_std)[:, None] * W, b + ((mean - net.x_mean) / net.x_std) @ W)
+    first[0][_flat(X, std_floor)] = 0.0
     return Network((first,) + net.params[1:], mean, std, net.activation)
+
+
+def _flat(X, std_floor):
+    """Input columns without spread (std < std_floor): their first-layer weights are kept at 0."""
+    return np.asarray(X, dtype=float).std(axis=0) < std_floor
 
 
 def _forward(params, net, X):
@@ -158,6 +167,18 @@ def _backward(params, net, cache, dY):
         if l > 0:
             dY = dY * _dact(net.activation, zs[l - 1], hs[l])
     return grads, dY / net.x_std
+
+
+def backward(net, cache, dY):
+    """Backpropagate dL/dY: (N, dOut) through ``net``, given the cache of ``forward_cache(net, X)``.
+
+    Returns ((dL/dW_l, dL/db_l) per layer, shaped like ``net.params``, and dL/dX: (N, dIn)), the
+    pass ``loss_and_grad`` and ``train`` use.
+    """
+    if not (isinstance(cache, tuple) and len(cache) == 2 and len(cache[0]) == len(net.params)
+            and len(cache[1]) == len(net.params) - 1):
+        raise ValueError("cache must be the second value of forward_cache(net, X) for this net")
+    return _backward(net.params, net, cache, validate.array("dY", dY, (len(cache[0][0]), net.dOut)))
 
 
 def _inputs(net, X):
@@ -253,13 +274,15 @@ def train(net, X, U, W=None, iterations=3000, batch_size=25, rng=None, lr=1e-3, 
     ``rng`` (a ``np.random.Generator``, required), ``batch_size`` at a time (the last incomplete batch
     is skipped); Adam (Kingma & Ba) with step ``lr`` and moment decays ``betas`` starts afresh each
     call. The whitening of ``net`` is kept (see ``rewhiten``). Returns (new network, loss_history:
-    (iterations,) minibatch losses before each step). Raises ``FloatingPointError`` if the loss
-    stops being finite (lower ``lr``).
+    (iterations,) minibatch losses before each step). Raises ``FloatingPointError`` naming ``lr``
+    if a minibatch loss is not finite or exceeds 1e6 times the first one plus the loss of the best
+    constant output (divergence). Input columns of X without spread (std < STD_FLOOR) get no
+    first-layer update (see ``init``).
     """
     validate.rng("rng", rng)
     X, U, W = _data(net, X, U, W)
-    iterations = _count("iterations", iterations, 0)
-    B = min(_count("batch_size", batch_size, 1), len(X))
+    iterations = validate.count("iterations", iterations, 0)
+    B = min(validate.count("batch_size", batch_size, 1), len(X))
     lr, eps = validate.positive("lr", lr), validate.positive("eps", eps)
     b1, b2 = (float(b) for b in betas)
     if not (0 <= b1 < 1 and 0 <= b2 < 1):
@@ -268,14 +291,19 @@ def train(net, X, U, W=None, iterations=3000, batch_size=25, rng=None, lr=1e-3, 
     params = list(zip(theta[0::2], theta[1::2]))  # views of theta, updated in place
     m, v = [np.zeros_like(a) for a in theta], [np.zeros_like(a) for a in theta]
     history, order, pos = np.empty(iterations), rng.permutation(len(X)), 0
+    flat = _flat(X, STD_FLOOR)
+    R = U - U.mean(axis=0)  # the loss of the best constant: the scale against which divergence is judged
+    scale = np.sum(R * (R if W is None else W[:, None] * R if W.ndim == 1 else np.einsum("nij,nj->ni", W, R))) / len(X)
     for it in range(iterations):
         if pos + B > len(X):
             order, pos = rng.permutation(len(X)), 0
         idx, pos = order[pos:pos + B], pos + B
         history[it], dY, cache = _loss(params, net, X[idx], U[idx], None if W is None else W[idx])
-        if not np.isfinite(history[it]):
-            raise FloatingPointError(f"training diverged at iteration {it} (loss {history[it]}); lower lr")
+        if not (np.isfinite(history[it]) and history[it] <= 1e6 * (history[0] + scale)):
+            raise FloatingPointError(f"training diverged at iteration {it} (minibatch loss {history[it]:.3g}, "
+                                     f"{history[0]:.3g} at the start); lower lr = {lr:g}")
         grads = [g for layer in _backward(params, net, cache, dY)[0] for g in layer]
+        grads[0][flat] = 0.0  # inputs without spread in X stay out of the network
         c1, c2 = 1.0 - b1 ** (it + 1), 1.0 - b2 ** (it + 1)
         for p, g, mi, vi in zip(theta, grads, m, v):
             mi += (1.0 - b1) * (g - mi)  # m <- b1 m + (1 - b1) g

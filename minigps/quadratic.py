@@ -26,9 +26,9 @@ class QuadraticCost:
     def __post_init__(self):
         C = validate.array("C", self.C, ndim=3)
         T, dZ, _ = C.shape
-        if C.shape != (T, dZ, dZ):
-            raise ValueError(f"C must have shape (T, dZ, dZ), got {C.shape}")
-        object.__setattr__(self, "C", 0.5 * (C + np.swapaxes(C, 1, 2)))
+        if C.shape != (T, dZ, dZ) or T < 1 or dZ < 1:
+            raise ValueError(f"C must have shape (T, dZ, dZ) with T, dZ >= 1, got {C.shape}")
+        object.__setattr__(self, "C", validate.symmetric("C", C))
         object.__setattr__(self, "c", validate.array("c", self.c, (T, dZ)))
         object.__setattr__(self, "c0", validate.array("c0", self.c0, (T,)))
 

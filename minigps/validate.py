@@ -40,27 +40,67 @@ def positive(name, value, allow_zero=False):
     return v
 
 
-def cholesky(name, S):
-    """Cholesky factors of a stack of symmetric matrices ``S: (..., n, n)``.
+def symmetric(name, S):
+    """The symmetric part of a stack of square matrices ``S: (..., n, n)``.
 
-    Raises ``ValueError`` naming ``name`` (and the first failing index of the stack) when a
-    matrix is not symmetric positive definite.
+    Asymmetry at rounding level (1e-8 of each matrix's largest entry) is averaged away; more is
+    refused with a ``ValueError`` naming ``name`` and the first failing index of the stack.
     """
-    S = np.asarray(S, dtype=float)
-    if not np.allclose(S, np.swapaxes(S, -1, -2), rtol=1e-8, atol=1e-10 * (1 + np.abs(S).max(initial=0))):
-        raise ValueError(f"{name} must be symmetric")
+    S = array(name, S)
+    if S.ndim < 2 or S.shape[-1] != S.shape[-2]:
+        raise ValueError(f"{name} must be a square matrix or a stack of them, got shape {S.shape}")
+    St = np.swapaxes(S, -1, -2)
+    bad = np.any(np.abs(S - St) > 1e-8 * np.abs(S).max(axis=(-2, -1), keepdims=True), axis=(-2, -1))
+    if np.any(bad):
+        raise ValueError(f"{name} must be symmetric{_where(bad)}")
+    return 0.5 * (S + St)
+
+
+def _where(bad):
+    """' at index (i, j)' of the first True entry of a boolean stack, or '' for a single matrix."""
+    return f" at index {tuple(int(i) for i in np.argwhere(bad)[0])}" if np.ndim(bad) else ""
+
+
+def _chol_or_raise(name, S, what):
     try:
         return np.linalg.cholesky(S)
     except np.linalg.LinAlgError:
         pass
-    flat = S.reshape(-1, *S.shape[-2:])
-    for i, Si in enumerate(flat):
+    bad = np.zeros(S.shape[:-2], dtype=bool)
+    for i in np.ndindex(S.shape[:-2]):
         try:
-            np.linalg.cholesky(Si)
+            np.linalg.cholesky(S[i])
         except np.linalg.LinAlgError:
-            where = "" if S.ndim == 2 else f" at index {tuple(int(j) for j in np.unravel_index(i, S.shape[:-2]))}"
-            raise ValueError(f"{name} must be positive definite{where}") from None
-    raise ValueError(f"{name} must be positive definite")  # pragma: no cover
+            bad[i] = True
+            break
+    raise ValueError(f"{name} must be {what}{_where(bad)}")
+
+
+def cholesky(name, S):
+    """Cholesky factors of a stack of symmetric matrices ``S: (..., n, n)``.
+
+    Raises ``ValueError`` naming ``name`` (and the first failing index of the stack) when a
+    matrix is not symmetric (see ``symmetric``) positive definite.
+    """
+    return _chol_or_raise(name, symmetric(name, S), "positive definite")
+
+
+def psd(name, S, scale=0.0, tol=1e-8):
+    """The symmetric part of ``S: (..., n, n)``, checked positive semi-definite up to rounding.
+
+    Rounding is judged per dimension: with d_i = max(sqrt|S_ii|, scale_i) (``scale``: (..., n), the
+    typical magnitude of the variable, e.g. its mean; floored at 1e-5 of the largest d), the matrix
+    S_ij / (d_i d_j) + tol I must have a Cholesky factor. So a covariance in millimetres passes or
+    fails exactly as the same one in metres, and one that is all rounding (a fit that interpolates
+    its samples) passes. Raises ``ValueError`` naming ``name``.
+    """
+    S = symmetric(name, S)
+    d = np.maximum(np.sqrt(np.abs(np.diagonal(S, axis1=-2, axis2=-1))), np.abs(scale))
+    d = np.maximum(d, 1e-5 * d.max(axis=-1, keepdims=True, initial=0.0))
+    d = np.where(d > 0, d, 1.0)
+    _chol_or_raise(name, S / (d[..., :, None] * d[..., None, :]) + tol * np.eye(S.shape[-1]),
+                   "positive semi-definite")
+    return S
 
 
 def rng(name, value):
@@ -73,7 +113,7 @@ def rng(name, value):
 def count(name, value, minimum=0):
     """Return ``value`` as an int >= ``minimum``; bools, non-numbers and non-integral floats are refused."""
     try:
-        ok = not isinstance(value, bool) and float(value).is_integer() and int(value) >= minimum
+        ok = not isinstance(value, (bool, np.bool_, str, bytes)) and float(value).is_integer() and int(value) >= minimum
     except (TypeError, ValueError, OverflowError):
         ok = False
     if not ok:
