@@ -231,6 +231,8 @@ def expand(cost, X, U):
     X: (N, T, dX), U: (N, T, dU) -> QuadraticCost over z = [x; u] in absolute coordinates, with
     l_zz = [[l_xx, l_ux^T], [l_ux, l_uu]] (the local cost model of Section IV-A).
     """
+    if not callable(getattr(cost, "derivatives", None)):
+        raise TypeError(f"cost must have a derivatives(x, u) method (see DESIGN.md), got {type(cost).__name__}")
     X, U = validate.array("X", X, ndim=3), validate.array("U", U, ndim=3)
     if X.shape[:2] != U.shape[:2] or X.shape[0] == 0:
         raise ValueError(f"X and U must hold the same N >= 1 samples of T steps, got {X.shape} and {U.shape}")

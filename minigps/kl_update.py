@@ -23,7 +23,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import validate
-from .linear_gaussian import LinearGaussianController
 from .lqr import NotPositiveDefiniteError, backward
 from .marginals import _check_pair, kl_divergence
 from .quadratic import QuadraticCost
@@ -69,9 +68,7 @@ def kl_update(prev, dynamics, cost, epsilon, eta=1.0, nu=0.0, tol=0.1, eta_min=1
     The search stops at the first pass in that band (it aims at (1 - tol/2) epsilon), so the bound
     holds; a pass above epsilon is kept only if ``max_passes`` runs out, and then by at most tol.
     """
-    if not isinstance(prev, LinearGaussianController):
-        raise TypeError(f"prev must be a LinearGaussianController, got {type(prev).__name__}")
-    _check_pair(prev, dynamics)
+    _check_pair(prev, dynamics, "prev")
     if not isinstance(cost, QuadraticCost):
         raise TypeError(f"cost must be a QuadraticCost, got {type(cost).__name__}")
     dZ = prev.dX + prev.dU

@@ -11,14 +11,14 @@ from .linear_gaussian import LinearGaussianController, LinearGaussianDynamics
 from .quadratic import QuadraticCost
 
 
-def _check_pair(controller, dynamics):
+def _check_pair(controller, dynamics, name="controller"):
     if not isinstance(controller, LinearGaussianController):
-        raise TypeError(f"controller must be a LinearGaussianController, got {type(controller).__name__}")
+        raise TypeError(f"{name} must be a LinearGaussianController, got {type(controller).__name__}")
     if not isinstance(dynamics, LinearGaussianDynamics):
         raise TypeError(f"dynamics must be a LinearGaussianDynamics, got {type(dynamics).__name__}")
     if (controller.T, controller.dX, controller.dU) != (dynamics.T, dynamics.dX, dynamics.dU):
         raise ValueError(
-            f"controller (T, dX, dU) = {(controller.T, controller.dX, controller.dU)} does not match "
+            f"{name} (T, dX, dU) = {(controller.T, controller.dX, controller.dU)} does not match "
             f"dynamics {(dynamics.T, dynamics.dX, dynamics.dU)}")
 
 
@@ -67,8 +67,8 @@ def kl_divergence(new, old, dynamics):
     Negative values at rounding level (1e-6 of the terms' magnitudes) become 0; a clearly
     negative one (a sign error, an inconsistent controller) raises ``ValueError``.
     """
-    _check_pair(new, dynamics)
-    _check_pair(old, dynamics)
+    _check_pair(new, dynamics, "new")
+    _check_pair(old, dynamics, "old")
     mu, Sigma = forward(new, dynamics)
     dX = new.dX
     m, S = mu[:, :dX], Sigma[:, :dX, :dX]

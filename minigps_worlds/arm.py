@@ -77,8 +77,8 @@ class PlanarArm:
 
     def _check_q(self, q):
         q = np.asarray(q, dtype=float)
-        if q.shape != (self.n,):
-            raise ValueError(f"q must have shape ({self.n},), got {q.shape}")
+        if q.shape != (self.n,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"q must be {self.n} finite joint angles (shape ({self.n},)), got {q!r}")
         return q
 
     def frames(self, q):
@@ -131,8 +131,11 @@ class PlanarArm:
         """
         position = np.asarray(position, dtype=float)
         local = np.asarray(local, dtype=float)
-        if position.shape != (2,) or not np.all(np.isfinite(position)):
-            raise ValueError(f"position must be a finite (2,) vector, got {position!r}")
+        for name, v in (("position", position), ("local", local)):
+            if v.shape != (2,) or not np.all(np.isfinite(v)):
+                raise ValueError(f"{name} must be a finite (2,) vector, got {v!r}")
+        if angle is not None and not np.isfinite(angle):
+            raise ValueError(f"angle must be a finite number of radians, got {angle!r}")
         if elbow not in (-1, 1):
             raise ValueError(f"elbow must be -1 or +1, got {elbow!r}")
         L = np.asarray(self.lengths, dtype=float)

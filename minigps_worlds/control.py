@@ -40,11 +40,12 @@ class KinematicBaseline:
     def __init__(self, env, condition, above=0.05, t_approach=1.0, t_descend=1.0, omega=8.0, zeta=1.0,
                  tilt=0.0):
         self.env = env
-        c = env._check_condition(condition)
+        c = env.check_condition(condition)
         above = _checks.positive("above", above, allow_zero=True)
         t_approach = _checks.positive("t_approach", t_approach)
         t_descend = _checks.positive("t_descend", t_descend)
         omega, zeta = _checks.positive("omega", omega), _checks.positive("zeta", zeta)
+        tilt = float(_checks.array("tilt", tilt, ()))
         T, dt, arm = env.T, env.dt, env.arm
         time = np.arange(T) * dt
         start, goal = env.start_tip(c), env.conditions[c]
@@ -52,7 +53,7 @@ class KinematicBaseline:
         s1 = _smoothstep(time / t_approach)[:, None]
         s2 = _smoothstep((time - t_approach) / t_descend)[:, None]
         self.tip_path = np.where(time[:, None] <= t_approach, start + s1 * (top - start), top + s2 * (goal - top))
-        angle = env.target_angle + float(tilt)
+        angle = env.target_angle + tilt
         self.q_ref = np.array([arm.ik(p, angle, env.scene.tip_local, elbow=-1) for p in self.tip_path])
         self.qdot_ref = np.gradient(self.q_ref, dt, axis=0)
         self.qdot_ref[-1] = 0.0
@@ -63,8 +64,8 @@ class KinematicBaseline:
 
     def act(self, t, x):
         """Torque u: (n,) N m at step t for state x: (dX,)."""
-        x = np.asarray(x, dtype=float)
-        t = min(int(t), len(self.q_ref) - 1)
+        x = _checks.array("x", x, (self.env.dX,))
+        t = min(_checks.count("t", t), len(self.q_ref) - 1)
         q, qd = x[self.env.index["q"]], x[self.env.index["qdot"]]
         u = self.kp @ (self.q_ref[t] - q) + self.kd @ (self.qdot_ref[t] - qd) + self._c * self.qdot_ref[t]
         return np.clip(u, -self._lim, self._lim)

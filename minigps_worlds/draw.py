@@ -12,6 +12,8 @@ points small red dots. World units are metres; axes are labelled in cm.
 """
 import numpy as np
 
+from minigps import validate
+
 from .arm import rot
 from .planar import Frame, InsertionEnv, Poly
 
@@ -25,15 +27,13 @@ def _frame_of(item, env=None):
         return item.frame()
     if env is None:
         raise TypeError("draw(x) needs env= to interpret a state vector (or pass a Frame or an env)")
-    x = np.asarray(item, dtype=float)
-    if x.shape != (env.dX,):
-        raise ValueError(f"x must have shape ({env.dX},), got {x.shape}")
+    x = validate.array("x", item, (env.dX,))
     q = x[env.index["q"]]
     origins, theta = env.arm.frames(q)
     pts = env.arm.points(q, env.scene.points_local)
     return Frame(scene=env.scene, t=-1, origins=origins, theta=theta,
                  fixture_origin=env.target_actual.copy(), nominal_origin=env.target_nominal.copy(),
-                 points=pts, targets_nominal=env._p_star.copy(), targets_actual=env._p_star_actual.copy(),
+                 points=pts, targets_nominal=env.p_star, targets_actual=env.p_star_actual,
                  contacts=np.zeros((0, 2)))
 
 
@@ -115,7 +115,9 @@ def filmstrip(frames, n=6, indices=None, view="zoom", dt=0.05, size=2.2, title=N
     if len(frames) == 0:
         raise ValueError("frames must not be empty")
     if indices is None:
-        indices = np.unique(np.linspace(0, len(frames) - 1, max(1, int(n))).round().astype(int))
+        indices = np.unique(np.linspace(0, len(frames) - 1, validate.count("n", n, 1)).round().astype(int))
+    elif not all(isinstance(i, (int, np.integer)) and -len(frames) <= i < len(frames) for i in indices):
+        raise ValueError(f"indices must be ints indexing the {len(frames)} frames, got {indices!r}")
     fig, axes = plt.subplots(1, len(indices), figsize=(size * len(indices), size * 1.1), squeeze=False)
     for ax, i in zip(axes[0], indices):
         draw(frames[i], ax, view=view, title=f"t = {frames[i].t * dt:.2f} s")

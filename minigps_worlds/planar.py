@@ -173,17 +173,13 @@ class InsertionEnv:
         if perturbation_axes not in ("lateral", "planar"):
             raise ValueError(f"perturbation_axes must be 'lateral' or 'planar', got {perturbation_axes!r}")
         self.perturbation_mode, self.perturbation_axes = perturbation_mode, perturbation_axes
-        self.T = int(T)
-        if self.T < 2 or self.T != T:
-            raise ValueError(f"T must be an integer >= 2, got {T!r}")
+        self.T = validate.count("T", T, 2)
         self.dt = validate.positive("dt", dt)
-        self.substeps = int(substeps)
-        if self.substeps < 1 or self.substeps != substeps:
-            raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+        self.substeps = validate.count("substeps", substeps, 1)
         self.h = self.dt / self.substeps
         self.tolerance = validate.positive("tolerance", tolerance)
         self.friction = validate.positive("friction", friction, allow_zero=True)
-        self.iterations = int(iterations)
+        self.iterations = validate.count("iterations", iterations, 1)  # Chipmunk aborts the process at 0
         self.cm = CM
         self.arm = self.scene.arm
         n, P = self.arm.n, len(self.scene.points_local)
@@ -209,12 +205,13 @@ class InsertionEnv:
                     raise ValueError(f"the {what} of condition {c} ({p}) is out of the arm's reach") from None
                 if not self.arm.within_limits(q, margin=0.05):
                     raise ValueError(f"the {what} of condition {c} ({p}) needs joint angles {q} outside the limits")
-        self._space = None
+        self._space = self._bodies = None
         self.t = None
 
     # ---- conditions and targets ----------------------------------------------------------
 
-    def _check_condition(self, condition):
+    def check_condition(self, condition):
+        """``condition`` as an int index into ``conditions``; ValueError naming it otherwise."""
         if isinstance(condition, (bool, np.bool_)) or not isinstance(condition, (int, np.integer)):
             raise ValueError(f"condition must be an int in [0, {len(self.conditions)}), got {condition!r}")
         if not 0 <= condition < len(self.conditions):
@@ -223,7 +220,7 @@ class InsertionEnv:
 
     def start_tip(self, condition):
         """Where the object's tip starts in ``condition``: (2,) m (the object points down)."""
-        c = self._check_condition(condition)
+        c = self.check_condition(condition)
         if self._start_position is not None:
             return self._start_position.copy()
         return self.conditions[c] + self.start_offset
@@ -234,13 +231,14 @@ class InsertionEnv:
 
     def target_points(self, condition, offset=(0.0, 0.0)):
         """p*: (P, 2), the object points when fully inserted into the fixture at target + offset."""
-        c = self._check_condition(condition)
+        c = self.check_condition(condition)
         R = rot(self.target_angle)
-        return (self.conditions[c] + np.asarray(offset, dtype=float)
+        return (self.conditions[c] + validate.array("offset", offset, (2,))
                 + (np.asarray(self.scene.points_local) - self.scene.tip_local) @ R.T)
 
     def sample_offset(self, rng):
         """Draw a fixture displacement (2,) m from ``rng`` per the perturbation settings."""
+        validate.rng("rng", rng)
         if self.perturbation == 0.0:
             return np.zeros(2)
         s = self.perturbation
@@ -263,7 +261,7 @@ class InsertionEnv:
         one (for tests and tables). The arm starts at rest above the target, the object clear of
         the fixture.
         """
-        c = self._check_condition(condition)
+        c = self.check_condition(condition)
         validate.rng("rng", rng)
         offset = self.sample_offset(rng) if offset is None else validate.array("offset", offset, (2,))
         self.condition, self.offset = c, offset
@@ -279,15 +277,14 @@ class InsertionEnv:
 
     def step(self, u):
         """Apply torque u: (dU,) N m (clipped to +-arm.torque_limit) for dt seconds; returns x (dX,)."""
-        if self._space is None:
-            raise RuntimeError("call reset(condition, rng) before step(u)")
+        bodies = self._sim()
         u = validate.array("u", u, (self.dU,))
         u = np.clip(u, -self._tau_max, self._tau_max)
         # joint i applies +u_i to link i and -u_i to link i-1
         body_torque = u.copy()
         body_torque[:-1] -= u[1:]
         bt = [float(b) for b in body_torque]
-        bodies, space, h = self._bodies, self._space, self.h
+        space, h = self._space, self.h
         for _ in range(self.substeps):
             for b, tq in zip(bodies, bt):
                 b.torque = tq
@@ -295,24 +292,70 @@ class InsertionEnv:
         self.prev_u = u
         self.t += 1
         self._contacts = None
+        x = self.state()
+        if not np.all(np.isfinite(x)):
+            raise FloatingPointError(f"the simulation diverged at step {self.t} (the state is not finite) "
+                                     f"under u = {u}: check dt, substeps and the masses")
+        return x
+
+    def set_joint_state(self, q, qdot, prev_u=None):
+        """Put the arm at joint angles q: (n,) rad and velocities qdot: (n,) rad/s; returns x (dX,).
+
+        For linearising ``step`` by finite differences from a chosen state (chapter 02). Each
+        link's pose comes from the forward kinematics and its velocity from qdot; prev_u: (n,)
+        optional. The episode (condition, fixture) is kept; call ``reset`` first.
+        """
+        bodies = self._sim()
+        q, qdot = validate.array("q", q, (self.arm.n,)), validate.array("qdot", qdot, (self.arm.n,))
+        origins, theta = self.arm.frames(q)
+        omega = np.cumsum(qdot)  # absolute angular velocities
+        for i, body in enumerate(bodies):
+            body.angle = float(theta[i])  # before the position: Chipmunk turns a body about its centre of mass
+            body.position = tuple(origins[i])
+            body.angular_velocity = float(omega[i])
+            r = origins[i] - origins[:i]  # link i's origin moves at sum_j<i qdot_j z x (o_i - o_j)
+            v_origin = (qdot[:i, None] * np.stack([-r[:, 1], r[:, 0]], -1)).sum(0)
+            body.velocity = (0.0, 0.0)  # pymunk's velocity is the centre of mass's: shift from the origin's
+            body.velocity = tuple(v_origin - np.array(body.velocity_at_local_point((0.0, 0.0))))
+        if prev_u is not None:
+            self.prev_u = validate.array("prev_u", prev_u, (self.dU,))
+        self._contacts = None
         return self.state()
 
     # ---- state ---------------------------------------------------------------------------
 
+    def _sim(self):
+        """The simulated bodies, or RuntimeError before the first ``reset``."""
+        if self._bodies is None:
+            raise RuntimeError("call reset(condition, rng) first: there is no episode yet")
+        return self._bodies
+
+    @property
+    def p_star(self):
+        """p*: (P, 2) m, the points' targets in the nominal fixture (the state's reference)."""
+        self._sim()
+        return self._p_star.copy()
+
+    @property
+    def p_star_actual(self):
+        """(P, 2) m, the points' targets in the real, displaced fixture of this episode."""
+        self._sim()
+        return self._p_star_actual.copy()
+
     def joint_state(self):
         """(q (n,), qdot (n,)) of the simulated arm, relative joint angles in rad and rad/s."""
-        th = np.array([b.angle for b in self._bodies])
+        th = np.array([b.angle for b in self._sim()])
         w = np.array([b.angular_velocity for b in self._bodies])
         return np.diff(th, prepend=0.0), np.diff(w, prepend=0.0)
 
     def points(self):
         """Current world positions of the object points: (P, 2) m."""
-        b = self._bodies[-1]
+        b = self._sim()[-1]
         return np.array([tuple(b.local_to_world(tuple(p))) for p in self.scene.points_local])
 
     def point_velocities(self):
         """Current velocities of the object points: (P, 2) m/s."""
-        b = self._bodies[-1]
+        b = self._sim()[-1]
         return np.array([tuple(b.velocity_at_local_point(tuple(p))) for p in self.scene.points_local])
 
     def state(self):
@@ -326,8 +369,7 @@ class InsertionEnv:
 
         x: optional state (dX,) of the current rollout (e.g. a recorded X[t]); default: now.
         """
-        if self._space is None:
-            raise RuntimeError("call reset(condition, rng) first")
+        self._sim()
         if x is None:
             err = self.points() - self._p_star
         else:
@@ -351,7 +393,7 @@ class InsertionEnv:
         """Contact points (k, 2) m between the object and the fixture after the last substep."""
         if self._contacts is None:
             pts = []
-            self._bodies[-1].each_arbiter(
+            self._sim()[-1].each_arbiter(
                 lambda arb: pts.extend(tuple(p.point_a) for p in arb.contact_point_set.points))
             self._contacts = np.array(pts, dtype=float).reshape(-1, 2)
         return self._contacts
@@ -359,7 +401,7 @@ class InsertionEnv:
     def contact_force(self):
         """Net contact force (2,) N on the object from the fixture during the last substep."""
         f = np.zeros(2)
-        obj = self._bodies[-1]
+        obj = self._sim()[-1]
 
         def add(arb):
             imp = np.array(tuple(arb.total_impulse))
@@ -370,7 +412,7 @@ class InsertionEnv:
 
     def frame(self):
         """A ``Frame`` (drawable snapshot) of the current state."""
-        origins = np.array([tuple(b.position) for b in self._bodies]
+        origins = np.array([tuple(b.position) for b in self._sim()]
                            + [tuple(self._bodies[-1].local_to_world((self.arm.lengths[-1], 0.0)))])
         return Frame(scene=self.scene, t=self.t, origins=origins,
                      theta=np.array([b.angle for b in self._bodies]),
@@ -416,6 +458,14 @@ class InsertionEnv:
         self._tau_max = np.asarray(arm.torque_limit, dtype=float)
 
 
+def _length(name, value):
+    """A geometric length in metres, between 0.1 mm and 1 m (the arm reaches 0.6 m)."""
+    v = validate.positive(name, value)
+    if not 1e-4 <= v <= 1.0:
+        raise ValueError(f"{name} must be a length in metres between 1e-4 and 1, got {value!r}")
+    return v
+
+
 def _pm_shape(body, s, offset=(0.0, 0.0)):
     off = np.asarray(offset, dtype=float)
     if isinstance(s, Poly):
@@ -453,11 +503,11 @@ class PegInSlot(InsertionEnv):
                  peg_width=2 * CM, peg_length=6 * CM, peg_mass=0.15, clearance=0.04,
                  slot_depth=4 * CM, chamfer=1.5 * CM, chamfer_angle=np.pi / 4, wall_width=5 * CM,
                  arm_options=None):
-        w, lp = validate.positive("peg_width", peg_width), validate.positive("peg_length", peg_length)
+        w, lp = _length("peg_width", peg_width), _length("peg_length", peg_length)
         clearance = validate.positive("clearance", clearance, allow_zero=True)
-        chamfer = validate.positive("chamfer", chamfer, allow_zero=True)
-        depth = validate.positive("slot_depth", slot_depth)
-        if not 0 < chamfer_angle < np.pi / 2:
+        chamfer = 0.0 if chamfer == 0 else _length("chamfer", chamfer)
+        depth, wall_width = _length("slot_depth", slot_depth), _length("wall_width", wall_width)
+        if not 0 < validate.positive("chamfer_angle", chamfer_angle) < np.pi / 2:
             raise ValueError(f"chamfer_angle must be in (0, pi/2) rad, got {chamfer_angle!r}")
         if chamfer * np.tan(chamfer_angle) >= depth:
             raise ValueError("the chamfer must be shallower than slot_depth")
@@ -501,12 +551,10 @@ class RingOnPost(InsertionEnv):
                  T=60, dt=0.05, substeps=20, tolerance=0.5 * CM, friction=0.8, iterations=20,
                  post_width=2 * CM, post_height=3.5 * CM, clearance=0.04, leg_thickness=0.6 * CM,
                  leg_length=4 * CM, bar_thickness=0.8 * CM, ring_mass=0.15, arm_options=None):
-        pw = validate.positive("post_width", post_width)
-        ph = validate.positive("post_height", post_height)
+        pw, ph = _length("post_width", post_width), _length("post_height", post_height)
         clearance = validate.positive("clearance", clearance, allow_zero=True)
-        tl = validate.positive("leg_thickness", leg_thickness)
-        ll = validate.positive("leg_length", leg_length)
-        tb = validate.positive("bar_thickness", bar_thickness)
+        tl, ll = _length("leg_thickness", leg_thickness), _length("leg_length", leg_length)
+        tb = _length("bar_thickness", bar_thickness)
         if ph <= pw / 2:
             raise ValueError("post_height must exceed post_width / 2 (the rounded top)")
         if ll <= ph:

@@ -253,6 +253,27 @@ def test_bad_input(env):
         type(env)().step(np.zeros(3))
 
 
+def test_set_joint_state_rebuilds_the_physical_state(env):
+    """A state read from one world and written into a fresh one steps the same (up to the joint
+    drift of Chipmunk's iterative solver, ~1e-5); the targets are public (p_star)."""
+    u = np.array([0.8, -0.4, 0.2])
+    env.reset(0, rng())
+    for _ in range(5):
+        env.step(u)
+    q, qdot = env.joint_state()
+    fresh = type(env)()
+    fresh.reset(0, rng())
+    x = fresh.set_joint_state(q, qdot, prev_u=env.prev_u)
+    q2, qdot2 = fresh.joint_state()
+    np.testing.assert_allclose(q2, q, atol=1e-12)
+    np.testing.assert_allclose(qdot2, qdot, atol=1e-12)
+    np.testing.assert_allclose(x, env.state(), atol=2e-4)  # point velocities: 1e-4 m/s of drift
+    assert np.abs(env.step(u) - fresh.step(u)).max() < 1e-4
+    np.testing.assert_allclose(env.p_star, env.target_points(0))
+    np.testing.assert_allclose(env.p_star_actual, env.p_star + env.offset)
+    np.testing.assert_allclose(env.state()[env.index["point_err"]], (env.points() - env.p_star).ravel())
+
+
 # ---- kinematics ---------------------------------------------------------------------------------
 
 def test_kinematics(env):
