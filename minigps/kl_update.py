@@ -65,8 +65,9 @@ def kl_update(prev, dynamics, cost, epsilon, eta=1.0, nu=0.0, tol=0.1, eta_min=1
     policy search adds its policy term here); epsilon: bound on the total KL over the trajectory;
     eta: warm start (pass the previous iteration's eta); nu: entropy weight, a scalar >= 0 or
     (T,) (0 in the paper's trajectory optimization; lambda_t in guided policy search).
-    The search stops at the first pass in that band (it aims at (1 - tol/2) epsilon), so the bound
-    holds; a pass above epsilon is kept only if ``max_passes`` runs out, and then by at most tol.
+    The search aims at epsilon and stops at the first pass in that band, so the bound holds (a pass
+    above epsilon, even by less than tol, is not accepted); only when ``max_passes`` runs out without
+    one is the feasible pass closest to epsilon returned (converged False), or else one within tol.
     """
     _check_pair(prev, dynamics, "prev")
     if not isinstance(cost, QuadraticCost):
@@ -90,7 +91,7 @@ def kl_update(prev, dynamics, cost, epsilon, eta=1.0, nu=0.0, tol=0.1, eta_min=1
     max_passes = validate.count("max_passes", max_passes, 1)
     eta = min(max(validate.positive("eta", eta, allow_zero=True), eta_min), eta_max)
     nll = neg_log_prob(prev)
-    trace, solutions, target = [], {}, epsilon * (1 - tol / 2)
+    trace, solutions = [], {}
 
     def solve(eta):
         try:
@@ -110,14 +111,14 @@ def kl_update(prev, dynamics, cost, epsilon, eta=1.0, nu=0.0, tol=0.1, eta_min=1
     if np.all(nu > 0):  # the unconstrained solution (eta = 0) may already satisfy the bound
         if solve(0.0)[0] <= epsilon:
             return finish(0.0, True, active=False)
-    lo = hi = None  # (log eta, log(KL/target)) where KL is too large / small enough
+    lo = hi = None  # (log eta, log(KL/epsilon)) where KL is too large / small enough
     last_side, points = None, []
     log_eta = np.log(eta)
     while len(trace) < max_passes:
         kl, bad_t = solve(np.exp(log_eta))
         if (1 - tol) * epsilon <= kl <= epsilon:
             return finish(np.exp(log_eta), True)
-        g = np.log(kl / target) if np.isfinite(kl) else np.inf
+        g = np.log(kl / epsilon) if np.isfinite(kl) else np.inf
         side = "lo" if kl > epsilon else "hi"
         if side == last_side:  # Illinois: the end kept twice in a row counts half
             if side == "lo" and hi is not None:
@@ -142,15 +143,15 @@ def kl_update(prev, dynamics, cost, epsilon, eta=1.0, nu=0.0, tol=0.1, eta_min=1
     # No convergence within the budget: the feasible solution closest to the bound, else one within tol.
     ok = [e for e, (_, kl) in solutions.items() if kl <= epsilon * (1 + tol)]
     if not ok:
-        raise ValueError(f"no pass of max_passes = {max_passes} reached KL <= (1 + tol) epsilon = {(1 + tol) * epsilon:g} (smallest KL "
-                         f"{min((k for _, k in trace), default=np.inf):.3g}); raise max_passes or epsilon")
+        raise ValueError(f"no pass of max_passes = {max_passes} reached KL <= (1 + tol) epsilon = "
+                         f"{(1 + tol) * epsilon:g} (smallest KL {min(k for _, k in trace):.3g}); raise max_passes")
     return finish(max(ok, key=lambda e: (solutions[e][1] <= epsilon, -abs(solutions[e][1] - epsilon))), False)
 
 
 def _next_log_eta(lo, hi, points, log_min, log_max):
     """The next trial log eta from the bracket ends lo (KL > epsilon) and hi (KL <= epsilon).
 
-    Each end is (log eta, log(KL/target)); ``points`` lists every finite (log eta, log(KL/target))
+    Each end is (log eta, log(KL/epsilon)); ``points`` lists every finite (log eta, log(KL/eps))
     tried. log KL is close to linear in log eta, so a secant step through the last two points is
     accurate: inside a bracket it is taken when it falls strictly inside, otherwise regula falsi on
     the ends (halved Illinois-style by the caller). Before there is a bracket, the secant

@@ -148,8 +148,10 @@ CASES = [
     ("rng-seed", lambda: validate.rng("rng", 0), TypeError, "rng"),
 
     # ---- linear_gaussian
-    ("controller-T0", lambda: Ctrl(np.zeros((0, 2, 3)), np.zeros((0, 2)), np.zeros((0, 2, 2))), ValueError, "K"),  # issue
-    ("controller-dU0", lambda: Ctrl(np.zeros((4, 0, 3)), np.zeros((4, 0)), np.zeros((4, 0, 0))), ValueError, "K"),  # issue
+    ("controller-T0", lambda: Ctrl(np.zeros((0, 2, 3)), np.zeros((0, 2)), np.zeros((0, 2, 2))),
+     ValueError, "K"),  # issue
+    ("controller-dU0", lambda: Ctrl(np.zeros((4, 0, 3)), np.zeros((4, 0)), np.zeros((4, 0, 0))),
+     ValueError, "K"),  # issue
     ("controller-dX0", lambda: Ctrl(np.zeros((4, 2, 0)), np.zeros((4, 2)), eye_stack(2)[:4]), ValueError, "K"),
     ("controller-C-asymmetric", lambda: controller_with(C=asymmetric(DU, t=2)), ValueError, "C"),  # issue
     ("controller-C-not-PD", lambda: controller_with(C=eye_stack(DU, -1.0)), ValueError, "C"),
@@ -170,49 +172,72 @@ CASES = [
     ("dynamics-step-NaN-state", lambda: dyn().step(0, np.full(DX, NAN), np.zeros(DU)), ValueError, "x"),  # issue
     ("dynamics-step-u-shape", lambda: dyn().step(0, np.zeros(DX), np.zeros(DU + 1)), ValueError, "u"),
     ("dynamics-step-t-beyond", lambda: dyn().step(T - 1, np.zeros(DX), np.zeros(DU)), ValueError, "t"),
-    ("time-invariant-A-not-square", lambda: Dyn.time_invariant(5, np.zeros((3, 4)), np.zeros((3, 1))), ValueError, "A"),  # issue
+    ("time-invariant-A-not-square", lambda: Dyn.time_invariant(5, np.zeros((3, 4)), np.zeros((3, 1))),
+     ValueError, "A"),  # issue
     ("time-invariant-B-rows", lambda: Dyn.time_invariant(5, np.eye(3), np.zeros((2, 1))), ValueError, "B"),
     ("time-invariant-dU0", lambda: Dyn.time_invariant(5, np.eye(3), np.zeros((3, 0))), ValueError, "B"),
     ("time-invariant-T0", lambda: Dyn.time_invariant(0, np.eye(3), np.zeros((3, 1))), ValueError, "T"),
-    ("time-invariant-c-shape", lambda: Dyn.time_invariant(5, np.eye(3), np.ones((3, 1)), c=np.zeros(2)), ValueError, "c"),
+    ("time-invariant-c-shape", lambda: Dyn.time_invariant(5, np.eye(3), np.ones((3, 1)), c=np.zeros(2)),
+     ValueError, "c"),
 
     # ---- quadratic
-    ("quadratic-C-asymmetric", lambda: QuadraticCost(asymmetric(DX + DU, t=0), np.zeros((T, DX + DU)), np.zeros(T)), ValueError, "C"),  # issue
+    ("quadratic-C-asymmetric", lambda: QuadraticCost(asymmetric(DX + DU, t=0), np.zeros((T, DX + DU)), np.zeros(T)),
+     ValueError, "C"),  # issue
     ("quadratic-C-NaN", lambda: QuadraticCost(eye_stack(4, NAN), np.zeros((T, 4)), np.zeros(T)), ValueError, "C"),
     ("quadratic-c-shape", lambda: QuadraticCost(eye_stack(4), np.zeros((T, 5)), np.zeros(T)), ValueError, "c"),
     ("quadratic-T0", lambda: QuadraticCost(np.zeros((0, 4, 4)), np.zeros((0, 4)), np.zeros(0)), ValueError, "C"),
     ("quadratic-scale-NaN", lambda: qc() * NAN, ValueError, "scale"),
     ("quadratic-divide-by-0", lambda: qc() / 0, ValueError, "scale"),
-    ("expansion-l_zz-shape", lambda: QuadraticCost.from_expansion(np.zeros((T, 4)), np.zeros(T), np.zeros((T, 4)), np.zeros((T, 4, 3))), ValueError, "l_zz"),
+    ("expansion-l_zz-shape",
+     lambda: QuadraticCost.from_expansion(np.zeros((T, 4)), np.zeros(T), np.zeros((T, 4)), np.zeros((T, 4, 3))),
+     ValueError, "l_zz"),
     ("average-empty", lambda: QuadraticCost.average([]), ValueError, "costs"),
 
     # ---- lqr
     ("backward-cost-type", lambda: lqr.backward(dyn(), "cost"), TypeError, "cost"),
     ("backward-dynamics-type", lambda: lqr.backward(None, qc()), TypeError, "dynamics"),
-    ("backward-cost-shape", lambda: lqr.backward(dyn(), random_cost(np.random.default_rng(0), T + 1, DX, DU)), ValueError, "cost"),
+    ("backward-cost-shape", lambda: lqr.backward(dyn(), random_cost(np.random.default_rng(0), T + 1, DX, DU)),
+     ValueError, "cost"),
     ("backward-temperature-0", lambda: lqr.backward(dyn(), qc(), temperature=0.0), ValueError, "temperature"),
-    ("backward-temperature-NaN", lambda: lqr.backward(dyn(), qc(), temperature=np.full(T, NAN)), ValueError, "temperature"),
+    ("backward-temperature-NaN", lambda: lqr.backward(dyn(), qc(), temperature=np.full(T, NAN)),
+     ValueError, "temperature"),
     ("backward-concave", lambda: lqr.backward(point_mass(T=20), concave_in_u()), ValueError, "cost"),
 
     # ---- marginals
-    ("forward-mismatch", lambda: marginals.forward(random_controller(np.random.default_rng(0), T + 1, DX, DU), dyn()), ValueError, "controller"),
+    ("forward-mismatch", lambda: marginals.forward(random_controller(np.random.default_rng(0), T + 1, DX, DU), dyn()),
+     ValueError, "controller"),
     ("forward-swapped", lambda: marginals.forward(dyn(), ctrl()), TypeError, "controller"),
-    ("expected-cost-NaN-mean", lambda: marginals.expected_cost(np.full((T, DX + DU), NAN), lq()[3][1], qc()), ValueError, "mu"),  # issue
-    ("expected-cost-negative-Sigma", lambda: marginals.expected_cost(lq()[3][0], -lq()[3][1], qc()), ValueError, "Sigma"),  # issue
-    ("expected-cost-asymmetric-Sigma", lambda: marginals.expected_cost(lq()[3][0], asymmetric(DX + DU, t=3), qc()), ValueError, "Sigma"),
+    ("expected-cost-NaN-mean", lambda: marginals.expected_cost(np.full((T, DX + DU), NAN), lq()[3][1], qc()),
+     ValueError, "mu"),  # issue
+    ("expected-cost-negative-Sigma", lambda: marginals.expected_cost(lq()[3][0], -lq()[3][1], qc()),
+     ValueError, "Sigma"),  # issue
+    ("expected-cost-asymmetric-Sigma", lambda: marginals.expected_cost(lq()[3][0], asymmetric(DX + DU, t=3), qc()),
+     ValueError, "Sigma"),
     ("expected-cost-mu-shape", lambda: marginals.expected_cost(lq()[3][0][:, :DX], lq()[3][1], qc()), ValueError, "mu"),
     ("expected-cost-type", lambda: marginals.expected_cost(*lq()[3], "cost"), TypeError, "cost"),
-    ("kl-clearly-negative", lambda: marginals.kl_divergence(ctrl(), corrupted_copy(ctrl()), dyn()), ValueError, "old"),  # issue
-    ("kl-old-mismatch", lambda: marginals.kl_divergence(ctrl(), random_controller(np.random.default_rng(0), T, DX + 1, DU), dyn()), ValueError, "old"),
+    ("kl-clearly-negative", lambda: marginals.kl_divergence(ctrl(), corrupted_copy(ctrl()), dyn()),
+     ValueError, "old"),  # issue
+    ("kl-old-mismatch",
+     lambda: marginals.kl_divergence(ctrl(), random_controller(np.random.default_rng(0), T, DX + 1, DU), dyn()),
+     ValueError, "old"),
 
     # ---- kl_update
-    ("kl-update-small-max-passes", lambda: klu.kl_update(ctrl(), dyn(), qc(), 1e-6, max_passes=2), ValueError, "max_passes"),  # issue
+    ("kl-update-small-max-passes", lambda: klu.kl_update(ctrl(), dyn(), qc(), 1e-6, max_passes=2),
+     ValueError, "max_passes"),  # issue
     ("kl-update-max-passes-0", lambda: klu.kl_update(ctrl(), dyn(), qc(), 1.0, max_passes=0), ValueError, "max_passes"),
-    ("kl-update-eta-range", lambda: klu.kl_update(ctrl(), dyn(), qc(), 1.0, eta_min=10.0, eta_max=1.0), ValueError, "eta_min"),  # issue
-    ("kl-update-not-convex", lambda: klu.kl_update(Ctrl.constant(20, np.zeros((2, 4)), np.zeros(2), np.eye(2)), point_mass(T=20), concave_in_u(), 1.0), ValueError, "cost is not convex"),  # issue
-    ("kl-update-prev-mismatch", lambda: klu.kl_update(random_controller(np.random.default_rng(0), T + 2, DX, DU), dyn(), qc(), 1.0), ValueError, "prev"),  # issue
+    ("kl-update-eta-range", lambda: klu.kl_update(ctrl(), dyn(), qc(), 1.0, eta_min=10.0, eta_max=1.0),
+     ValueError, "eta_min"),  # issue
+    ("kl-update-not-convex",
+     lambda: klu.kl_update(Ctrl.constant(20, np.zeros((2, 4)), np.zeros(2), np.eye(2)), point_mass(T=20),
+                           concave_in_u(), 1.0),
+     ValueError, "cost is not convex"),  # issue
+    ("kl-update-prev-mismatch",
+     lambda: klu.kl_update(random_controller(np.random.default_rng(0), T + 2, DX, DU), dyn(), qc(), 1.0),
+     ValueError, "prev"),  # issue
     ("kl-update-dynamics-type", lambda: klu.kl_update(ctrl(), "dynamics", qc(), 1.0), TypeError, "dynamics"),  # issue
-    ("kl-update-cost-shape", lambda: klu.kl_update(ctrl(), dyn(), random_cost(np.random.default_rng(0), T, DX + 1, DU), 1.0), ValueError, "cost"),  # issue
+    ("kl-update-cost-shape",
+     lambda: klu.kl_update(ctrl(), dyn(), random_cost(np.random.default_rng(0), T, DX + 1, DU), 1.0),
+     ValueError, "cost"),  # issue
     ("kl-update-cost-type", lambda: klu.kl_update(ctrl(), dyn(), small_cost(), 1.0), TypeError, "cost"),
     ("kl-update-tol-1", lambda: klu.kl_update(ctrl(), dyn(), qc(), 1.0, tol=1.0), ValueError, "tol"),
     ("kl-update-nu-shape", lambda: klu.kl_update(ctrl(), dyn(), qc(), 1.0, nu=np.ones(T + 1)), ValueError, "nu"),
@@ -226,10 +251,13 @@ CASES = [
     ("point-distance-alpha-0", lambda: costs.PointDistance(slice(0, 2), alpha=0.0), ValueError, "alpha"),
     ("point-distance-weights", lambda: costs.PointDistance(slice(0, 2), weights=-1.0), ValueError, "weights"),
     ("penalty-on", lambda: costs.QuadraticPenalty(slice(None), on="z"), ValueError, "on"),
-    ("cost-term-index", lambda: costs.Cost([costs.QuadraticPenalty(slice(0, 9))], T, DX, DU), ValueError, "terms[0].idx"),
+    ("cost-term-index", lambda: costs.Cost([costs.QuadraticPenalty(slice(0, 9))], T, DX, DU),
+     ValueError, "terms[0].idx"),
     ("cost-NaN-X", lambda: small_cost()(np.full((T, DX), NAN), np.zeros((T, DU))), ValueError, "X"),
-    ("cost-derivatives-shape", lambda: small_cost().derivatives(np.zeros((T, DX + 1)), np.zeros((T, DU))), ValueError, "x"),
-    ("expand-no-samples", lambda: costs.expand(small_cost(), np.zeros((0, T, DX)), np.zeros((0, T, DU))), ValueError, "X"),
+    ("cost-derivatives-shape", lambda: small_cost().derivatives(np.zeros((T, DX + 1)), np.zeros((T, DU))),
+     ValueError, "x"),
+    ("expand-no-samples", lambda: costs.expand(small_cost(), np.zeros((0, T, DX)), np.zeros((0, T, DU))),
+     ValueError, "X"),
     ("expand-not-a-cost", lambda: costs.expand(qc(), np.zeros((1, T, DX)), np.zeros((1, T, DU))), TypeError, "cost"),
     ("penalty-negative-d2", lambda: costs.penalty(-1.0), ValueError, "d2"),
 
@@ -240,20 +268,25 @@ CASES = [
     ("new-epsilon-range", lambda: adaptive.new_epsilon(1.0, 3.0, 2.0, 2.5, 10.0, 1.0), ValueError, "eps_min"),
     ("step-size-text-cost", lambda: adaptive.step_size_factor("abc", 2.0, 2.5), ValueError, "cost_prev_prev"),
     ("sample-count-change-text-std", lambda: adaptive.sample_count_change(1.0, 2.0, "wide"), ValueError, "mc_std"),
-    ("step-size-min-factor", lambda: adaptive.step_size_factor(3.0, 2.0, 2.5, min_factor=2.0), ValueError, "min_factor"),
+    ("step-size-min-factor", lambda: adaptive.step_size_factor(3.0, 2.0, 2.5, min_factor=2.0),
+     ValueError, "min_factor"),
 
     # ---- mlp
-    ("train-huge-lr", lambda: mlp.train(net(), *XU(), iterations=50, rng=np.random.default_rng(0), lr=1e3), FloatingPointError, "lr"),  # issue
+    ("train-huge-lr", lambda: mlp.train(net(), *XU(), iterations=50, rng=np.random.default_rng(0), lr=1e3),
+     FloatingPointError, "lr"),  # issue
     ("init-dIn-0", lambda: mlp.init(0, 2, np.random.default_rng(0)), ValueError, "dIn"),
-    ("init-hidden-fraction", lambda: mlp.init(3, 2, np.random.default_rng(0), hidden=(40, 2.5)), ValueError, "hidden[1]"),
+    ("init-hidden-fraction", lambda: mlp.init(3, 2, np.random.default_rng(0), hidden=(40, 2.5)),
+     ValueError, "hidden[1]"),
     ("init-dOut-bool", lambda: mlp.init(3, True, np.random.default_rng(0)), ValueError, "dOut"),
     ("backward-bad-cache", lambda: mlp.backward(net(), ([XU()[0]], []), np.zeros((100, 2))), ValueError, "cache"),
     ("backward-dY-shape", lambda: mlp.backward(net(), cache_of(), np.zeros((100, 3))), ValueError, "dY"),
     ("mlp-forward-width", lambda: mlp.forward(net(), np.zeros((5, 4))), ValueError, "X"),
     ("mlp-forward-NaN", lambda: mlp.forward(net(), [NAN, 0.0, 0.0]), ValueError, "X"),
     ("mlp-loss-negative-W", lambda: mlp.loss(net(), *XU(), W=-np.ones(100)), ValueError, "W"),
-    ("mlp-train-iterations", lambda: mlp.train(net(), *XU(), iterations=-1, rng=np.random.default_rng(0)), ValueError, "iterations"),
-    ("mlp-train-batch", lambda: mlp.train(net(), *XU(), batch_size=0, rng=np.random.default_rng(0)), ValueError, "batch_size"),
+    ("mlp-train-iterations", lambda: mlp.train(net(), *XU(), iterations=-1, rng=np.random.default_rng(0)),
+     ValueError, "iterations"),
+    ("mlp-train-batch", lambda: mlp.train(net(), *XU(), batch_size=0, rng=np.random.default_rng(0)),
+     ValueError, "batch_size"),
     ("mlp-network-x_std", lambda: mlp.Network(net().params, net().x_mean, np.zeros(3)), ValueError, "x_std"),
     ("mlp-rewhiten-width", lambda: mlp.rewhiten(net(), np.zeros((5, 2))), ValueError, "X"),
     ("mlp-whitening-empty", lambda: mlp.whitening(np.zeros((0, 3))), ValueError, "X"),
@@ -272,7 +305,8 @@ CASES = [
     ("world-step-sim-diverged", nan_body_step, FloatingPointError, "step"),  # issue: NaN state from step
     ("world-set-state-NaN", lambda: peg().set_joint_state([NAN, 0.0, 0.0], np.zeros(3)), ValueError, "q"),
     ("world-set-state-shape", lambda: peg().set_joint_state(np.zeros(3), np.zeros(2)), ValueError, "qdot"),
-    ("world-set-state-before-reset", lambda: PegInSlot().set_joint_state(np.zeros(3), np.zeros(3)), RuntimeError, "reset"),
+    ("world-set-state-before-reset", lambda: PegInSlot().set_joint_state(np.zeros(3), np.zeros(3)),
+     RuntimeError, "reset"),
     ("world-condition-float", lambda: peg().reset(1.0, np.random.default_rng(0)), ValueError, "condition"),
     ("world-target-points-offset", lambda: peg().target_points(0, offset=(NAN, 0.0)), ValueError, "offset"),
     ("world-sample-offset-rng", lambda: PegInSlot(perturbation=0.01).sample_offset(None), TypeError, "rng"),
@@ -284,7 +318,8 @@ CASES = [
     ("arm-ik-local-shape", lambda: peg().arm.ik((0.4, -0.1), 0.0, local=(0.0, 0.0, 0.0)), ValueError, "local"),
     ("baseline-tilt-NaN", lambda: KinematicBaseline(peg(), 0, tilt=NAN), ValueError, "tilt"),
     ("baseline-act-t-negative", lambda: KinematicBaseline(peg(), 0).act(-1, np.zeros(peg().dX)), ValueError, "t"),
-    ("baseline-act-NaN-state", lambda: KinematicBaseline(peg(), 0).act(0, np.full(peg().dX, NAN)), ValueError, "x"),  # issue
+    ("baseline-act-NaN-state", lambda: KinematicBaseline(peg(), 0).act(0, np.full(peg().dX, NAN)),
+     ValueError, "x"),  # issue
     ("rollout-rng", lambda: rollout(peg(), KinematicBaseline(peg(), 0), 0, 0), TypeError, "rng"),
     ("filmstrip-n-0", lambda: filmstrip(a_frame(), n=0), ValueError, "n"),
     ("filmstrip-indices", lambda: filmstrip(a_frame(), indices=[3]), ValueError, "indices"),
