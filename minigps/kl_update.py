@@ -65,9 +65,10 @@ def kl_update(prev, dynamics, cost, epsilon, eta=1.0, nu=0.0, tol=0.1, eta_min=1
     policy search adds its policy term here); epsilon: bound on the total KL over the trajectory;
     eta: warm start (pass the previous iteration's eta); nu: entropy weight, a scalar >= 0 or
     (T,) (0 in the paper's trajectory optimization; lambda_t in guided policy search).
-    The search aims at epsilon and stops at the first pass in that band, so the bound holds (a pass
-    above epsilon, even by less than tol, is not accepted); only when ``max_passes`` runs out without
-    one is the feasible pass closest to epsilon returned (converged False), or else one within tol.
+    The search aims at epsilon and stops at the first pass in that band, so the bound holds: a pass
+    above epsilon by less than tol is not accepted, the search then aims at (1 - tol/2) epsilon (one
+    more pass). Only when ``max_passes`` runs out without a pass in the band is the feasible pass
+    closest to epsilon returned (converged False), or else the closest one within tol above it.
     """
     _check_pair(prev, dynamics, "prev")
     if not isinstance(cost, QuadraticCost):
@@ -112,13 +113,17 @@ def kl_update(prev, dynamics, cost, epsilon, eta=1.0, nu=0.0, tol=0.1, eta_min=1
         if solve(0.0)[0] <= epsilon:
             return finish(0.0, True, active=False)
     lo = hi = None  # (log eta, log(KL/epsilon)) where KL is too large / small enough
-    last_side, points = None, []
+    last_side, points, aim = None, [], epsilon
     log_eta = np.log(eta)
     while len(trace) < max_passes:
         kl, bad_t = solve(np.exp(log_eta))
         if (1 - tol) * epsilon <= kl <= epsilon:
             return finish(np.exp(log_eta), True)
-        g = np.log(kl / epsilon) if np.isfinite(kl) else np.inf
+        if epsilon < kl <= (1 + tol) * epsilon and aim == epsilon:  # just above: aim inside the band now
+            aim, d = epsilon * (1 - tol / 2), -np.log(1 - tol / 2)
+            points = [(x, g + d) for x, g in points]
+            hi = None if hi is None else (hi[0], hi[1] + d)
+        g = np.log(kl / aim) if np.isfinite(kl) else np.inf
         side = "lo" if kl > epsilon else "hi"
         if side == last_side:  # Illinois: the end kept twice in a row counts half
             if side == "lo" and hi is not None:
