@@ -49,12 +49,15 @@ def expected_cost(mu, Sigma, cost):
     """E[l_t(z_t)] under z_t ~ N(mu_t, Sigma_t) for a quadratic cost: (T,).
 
     E[1/2 z^T C z + c^T z + c0] = 1/2 tr(C Sigma) + l(mu). Sum it for the trajectory's cost.
-    mu: (T, dZ), Sigma: (T, dZ, dZ), cost: QuadraticCost.
+    mu: (T, dZ), Sigma: (T, dZ, dZ) (only its symmetric part matters; negative variances raise),
+    cost: QuadraticCost.
     """
     if not isinstance(cost, QuadraticCost):
         raise TypeError(f"cost must be a QuadraticCost, got {type(cost).__name__}")
     mu, Sigma = validate.array("mu", mu, cost.c.shape), validate.array("Sigma", Sigma, cost.C.shape)
-    Sigma = validate.psd("Sigma", Sigma, mu)
+    var = np.diagonal(Sigma, axis1=1, axis2=2)
+    if np.any(var < -1e-8 * (var.max(axis=1, keepdims=True) + mu**2)):  # cheap: Sigma is usually forward's
+        raise ValueError("Sigma must be a covariance: its diagonal (the variances) has negative entries")
     return 0.5 * np.einsum("tij,tji->t", cost.C, Sigma) + cost(mu)
 
 

@@ -45,17 +45,17 @@ class QuadraticCost:
             return NotImplemented
         if other.C.shape != self.C.shape:
             raise ValueError(f"cannot add QuadraticCost of shapes {self.C.shape} and {other.C.shape}")
-        return QuadraticCost(self.C + other.C, self.c + other.c, self.c0 + other.c0)
+        return _checked(self.C + other.C, self.c + other.c, self.c0 + other.c0)
 
     def __mul__(self, scale):
         """Scale by a number, or step by step by an array of shape (T,)."""
         if np.ndim(scale):
             s = validate.array("scale", scale, (self.T,))
-            return QuadraticCost(s[:, None, None] * self.C, s[:, None] * self.c, s * self.c0)
+            return _checked(s[:, None, None] * self.C, s[:, None] * self.c, s * self.c0)
         s = float(scale)
         if not np.isfinite(s):
             raise ValueError(f"scale must be finite, got {scale!r}")
-        return QuadraticCost(s * self.C, s * self.c, s * self.c0)
+        return _checked(s * self.C, s * self.c, s * self.c0)
 
     __rmul__ = __mul__
 
@@ -94,3 +94,14 @@ class QuadraticCost:
         for q in costs[1:]:
             total = total + q
         return total * (1.0 / len(costs))
+
+
+def _checked(C, c, c0):
+    """A QuadraticCost from sums and multiples of checked ones: exactly symmetric, so not checked again
+    (the KL update builds two per backward pass)."""
+    q = object.__new__(QuadraticCost)
+    for name, value in (("C", C), ("c", c), ("c0", c0)):
+        if not np.all(np.isfinite(value)):
+            raise ValueError(f"{name} of the result is not finite (overflow)")
+        object.__setattr__(q, name, value)
+    return q

@@ -50,10 +50,14 @@ def symmetric(name, S):
     if S.ndim < 2 or S.shape[-1] != S.shape[-2]:
         raise ValueError(f"{name} must be a square matrix or a stack of them, got shape {S.shape}")
     St = np.swapaxes(S, -1, -2)
-    bad = np.any(np.abs(S - St) > 1e-8 * np.abs(S).max(axis=(-2, -1), keepdims=True), axis=(-2, -1))
+    D = S - St  # one temporary, reused for the result: this runs on every cost model and controller
+    scale = np.maximum(S.max(axis=(-2, -1), initial=0.0), -S.min(axis=(-2, -1), initial=0.0))[..., None, None]
+    bad = np.any(np.abs(D, out=D) > 1e-8 * scale, axis=(-2, -1))
     if np.any(bad):
         raise ValueError(f"{name} must be symmetric{_where(bad)}")
-    return 0.5 * (S + St)
+    D = np.add(S, St, out=D)
+    D *= 0.5
+    return D
 
 
 def _where(bad):
@@ -97,9 +101,11 @@ def psd(name, S, scale=0.0, tol=1e-8):
     S = symmetric(name, S)
     d = np.maximum(np.sqrt(np.abs(np.diagonal(S, axis1=-2, axis2=-1))), np.abs(scale))
     d = np.maximum(d, 1e-5 * d.max(axis=-1, keepdims=True, initial=0.0))
-    d = np.where(d > 0, d, 1.0)
-    _chol_or_raise(name, S / (d[..., :, None] * d[..., None, :]) + tol * np.eye(S.shape[-1]),
-                   "positive semi-definite")
+    d = 1.0 / np.where(d > 0, d, 1.0)
+    R = S * d[..., :, None]
+    R *= d[..., None, :]
+    np.einsum("...ii->...i", R)[...] += tol
+    _chol_or_raise(name, R, "positive semi-definite")
     return S
 
 

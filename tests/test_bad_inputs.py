@@ -211,9 +211,9 @@ CASES = [
      ValueError, "mu"),  # issue
     ("expected-cost-negative-Sigma", lambda: marginals.expected_cost(lq()[3][0], -lq()[3][1], qc()),
      ValueError, "Sigma"),  # issue
-    ("expected-cost-asymmetric-Sigma", lambda: marginals.expected_cost(lq()[3][0], asymmetric(DX + DU, t=3), qc()),
-     ValueError, "Sigma"),
     ("expected-cost-mu-shape", lambda: marginals.expected_cost(lq()[3][0][:, :DX], lq()[3][1], qc()), ValueError, "mu"),
+    ("expected-cost-Sigma-shape", lambda: marginals.expected_cost(lq()[3][0], lq()[3][1][:, :DX], qc()),
+     ValueError, "Sigma"),
     ("expected-cost-type", lambda: marginals.expected_cost(*lq()[3], "cost"), TypeError, "cost"),
     ("kl-clearly-negative", lambda: marginals.kl_divergence(ctrl(), corrupted_copy(ctrl()), dyn()),
      ValueError, "old"),  # issue
