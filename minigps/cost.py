@@ -150,12 +150,6 @@ def _nonnegative(name, value):
     return a
 
 
-def _count(name, value):
-    if isinstance(value, bool) or int(value) != value or value < 1:
-        raise ValueError(f"{name} must be a positive integer, got {value!r}")
-    return int(value)
-
-
 def _indices(name, idx, n):
     """Resolve a slice / int / index array / mask into distinct integer indices into range(n)."""
     if isinstance(idx, slice) and any(b is not None and not -n <= b <= n for b in (idx.start, idx.stop)):
@@ -177,7 +171,7 @@ class Cost:
     """
 
     def __init__(self, terms, T, dX, dU):
-        self.T, self.dX, self.dU = (_count(n, s) for n, s in (("T", T), ("dX", dX), ("dU", dU)))
+        self.T, self.dX, self.dU = (validate.count(n, s, 1) for n, s in (("T", T), ("dX", dX), ("dU", dU)))
         self.terms = list(terms)
         self._blocks = []
         for j, term in enumerate(self.terms):
@@ -237,6 +231,8 @@ def expand(cost, X, U):
     X: (N, T, dX), U: (N, T, dU) -> QuadraticCost over z = [x; u] in absolute coordinates, with
     l_zz = [[l_xx, l_ux^T], [l_ux, l_uu]] (the local cost model of Section IV-A).
     """
+    if not callable(getattr(cost, "derivatives", None)):
+        raise TypeError(f"cost must have a derivatives(x, u) method (see DESIGN.md), got {type(cost).__name__}")
     X, U = validate.array("X", X, ndim=3), validate.array("U", U, ndim=3)
     if X.shape[:2] != U.shape[:2] or X.shape[0] == 0:
         raise ValueError(f"X and U must hold the same N >= 1 samples of T steps, got {X.shape} and {U.shape}")
