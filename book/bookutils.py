@@ -5,7 +5,11 @@ Used by ``make_chapters.py``, ``execute.py``, ``build_html.py`` and ``tests/test
 Needs ``nbformat`` (part of the ``book`` extra).
 """
 import copy
+import hashlib
+import json
+import os
 import re
+import time
 from pathlib import Path
 
 import nbformat
@@ -51,7 +55,16 @@ def dumps(nb):
 
 
 def write(nb, path):
-    Path(path).write_text(dumps(nb), encoding="utf-8")
+    write_text(path, dumps(nb))
+
+
+def write_text(path, text):
+    """Write ``text`` to ``path`` through a temporary file in the same folder, so that a crash or a
+    full disk never leaves half a notebook behind."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
 
 
 class SolutionMarkerError(ValueError):
@@ -100,7 +113,10 @@ def strip_solutions(source):
 
 def make_chapter(solution_nb):
     """The student version of a solution notebook: a deep copy whose code cells have their
-    solution regions replaced by stubs. Everything else (outputs, metadata, ids) is kept."""
+    solution regions replaced by stubs. Everything else (outputs, notebook and cell metadata such
+    as nbgrader's, ids) is kept, and the notebook's metadata gets ``minigps.sources_sha256``, the
+    hash of the generated sources (see :func:`sources_hash`), so that a later run can tell a
+    chapter it generated from one somebody edited."""
     nb = copy.deepcopy(solution_nb)
     for index, cell in enumerate(nb.cells):
         if cell.cell_type != "code":
@@ -109,7 +125,76 @@ def make_chapter(solution_nb):
             cell.source, _ = strip_solutions(cell.source)
         except SolutionMarkerError as exc:
             raise SolutionMarkerError(f"cell {index + 1}: {exc}") from None
+    stamp(nb)
     return nb
+
+
+# ---------------------------------------------------------------------------------------------
+# "changed since generated": what counts as somebody's work
+
+STAMP_KEY = "minigps"
+
+
+def sources_hash(nb):
+    """SHA-256 of what a person writes in a notebook: the kind and source of every cell, in order.
+
+    Outputs, execution counts, cell ids and metadata (all of which Jupyter changes on a run or a
+    save) do not enter it; an edited, added, deleted or moved cell does."""
+    cells = [[cell.get("cell_type"), cell.get("source", "")] for cell in nb.get("cells", [])]
+    text = json.dumps(cells, ensure_ascii=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def stamp(nb):
+    """Record ``sources_hash(nb)`` in the notebook's metadata (``minigps.sources_sha256``)."""
+    nb.metadata[STAMP_KEY] = {"sources_sha256": sources_hash(nb)}
+    return nb
+
+
+def stored_hash(nb):
+    """The hash :func:`stamp` stored, or None."""
+    entry = nb.get("metadata", {}).get(STAMP_KEY, {})
+    return entry.get("sources_sha256") if isinstance(entry, dict) else None
+
+
+def edited_since_generated(path, new_nb=None):
+    """Whether the notebook at ``path`` holds somebody's work that writing over it would lose.
+
+    False if the file is missing, unreadable as nothing else, or its sources are those it was
+    generated with (the stored hash) or those ``new_nb`` (what would be written now) has. A
+    notebook without a stored hash counts as edited unless its sources equal ``new_nb``'s."""
+    path = Path(path)
+    if not path.exists():
+        return False
+    try:
+        old = read(path)
+    except Exception:  # noqa: BLE001 - unreadable JSON is somebody's (broken) work too
+        return True
+    now = sources_hash(old)
+    if now == stored_hash(old):
+        return False
+    return new_nb is None or now != sources_hash(new_nb)
+
+
+def backup_path(path, when=None):
+    """Where a forced write keeps the old file: next to it, ``NN_name.backup-YYYYmmdd-HHMMSS.ipynb``
+    (a name the book's scripts do not pick up as a notebook). Never an existing file."""
+    path = Path(path)
+    when = time.strftime("%Y%m%d-%H%M%S", time.localtime(when))
+    candidate = path.with_name(f"{path.stem}.backup-{when}{path.suffix}")
+    n = 1
+    while candidate.exists():
+        n += 1
+        candidate = path.with_name(f"{path.stem}.backup-{when}-{n}{path.suffix}")
+    return candidate
+
+
+def keep_backup(path):
+    """Copy ``path`` to :func:`backup_path` and return the copy's path."""
+    path = Path(path)
+    target = backup_path(path)
+    target.write_bytes(path.read_bytes())
+    return target
 
 
 def chapter_path(solution_path, chapters=CHAPTERS):

@@ -139,6 +139,8 @@ def test_generator_on_a_synthetic_notebook(tmp_path):
 
     s = json.loads((sol / "03_synthetic.ipynb").read_text())
     c = json.loads((chap / "03_synthetic.ipynb").read_text())
+    stamp = c["metadata"].pop("minigps")
+    assert stamp == {"sources_sha256": bookutils.sources_hash(bookutils.read(chap / "03_synthetic.ipynb"))}
     assert mask_sources(s) == mask_sources(c)  # outputs, metadata, ids, counts: all identical
     sources = ["".join(cell["source"]) for cell in c["cells"]]
     assert sources[2] == ("def double(x):\n    \"\"\"2 x.\"\"\"\n    # YOUR CODE HERE\n"
@@ -165,12 +167,198 @@ def test_generator_on_a_synthetic_notebook(tmp_path):
     shutil.copy(sol / "12_more.ipynb", chap / "13_orphan.ipynb")
     result = subprocess.run(cli, capture_output=True, text=True)
     assert result.returncode == 1
-    assert "stale:" in result.stdout and "03_synthetic" in result.stdout
+    assert "edited:" in result.stdout and "03_synthetic" in result.stdout
     assert "missing:" in result.stdout and "12_more" in result.stdout
     assert "orphan:" in result.stdout and "13_orphan" in result.stdout
-    make_chapters.run(sol, chap, toc, prune=True, out=messages.append)
-    assert sorted(p.name for p in chap.iterdir()) == ["03_synthetic.ipynb", "12_more.ipynb"]
+    # --prune deletes an orphan only if it is what the generator made, else only with --force
+    assert make_chapters.run(sol, chap, toc, prune=True, out=messages.append) != []
+    assert (chap / "13_orphan.ipynb").exists() and not (chap / "12_more.ipynb").exists()
+    make_chapters.run(sol, chap, toc, prune=True, force=True, out=messages.append)
+    names = sorted(p.name for p in chap.iterdir())
+    assert [n for n in names if "backup" not in n] == ["03_synthetic.ipynb", "12_more.ipynb"]
+    assert len([n for n in names if n.startswith("13_orphan.backup-")]) == 1
     assert "Part II" in toc.read_text()
+
+
+# ---------------------------------------------------------------------------------------------
+# no command loses work (issue 9, part 1), on throwaway copies of the layout
+
+def layout(tmp_path, *names):
+    """solutions/ with synthetic notebooks ``names`` and their generated chapters/."""
+    sol, chap, toc = tmp_path / "solutions", tmp_path / "chapters", tmp_path / "_toc.yml"
+    sol.mkdir()
+    for name in names:
+        bookutils.write(synthetic_solution(), sol / name)
+    assert make_chapters.run(sol, chap, toc, out=lambda m: None) == []
+    return sol, chap, toc
+
+
+def edit_cell(path, index, new_source):
+    nb = bookutils.read(path)
+    nb.cells[index].source = new_source
+    bookutils.write(nb, path)
+
+
+def test_an_edited_chapter_is_never_overwritten_silently(tmp_path):
+    sol, chap, toc = layout(tmp_path, "03_synthetic.ipynb", "04_other.ipynb")
+    edit_cell(chap / "03_synthetic.ipynb", 2, "def double(x):\n    return x * 2  # my answer")
+    edited = (chap / "03_synthetic.ipynb").read_bytes()
+    edit_cell(sol / "04_other.ipynb", 0, "# Other, changed")  # 04 is stale, would be written
+    chapter_04 = (chap / "04_other.ipynb").read_bytes()
+
+    cli = [PY, str(REPO / "book" / "make_chapters.py"), "--solutions", str(sol), "--chapters",
+           str(chap), "--toc", str(toc)]
+    result = subprocess.run(cli, capture_output=True, text=True)
+    assert result.returncode == 1, result.stdout + result.stderr
+    assert f"refused: {chap / '03_synthetic.ipynb'} was edited" in result.stdout
+    assert "make_chapters.py --force" in result.stdout and "backup" in result.stdout
+    assert (chap / "03_synthetic.ipynb").read_bytes() == edited       # the work is kept
+    assert (chap / "04_other.ipynb").read_bytes() == chapter_04      # and nothing else written
+    assert not list(chap.glob("*backup*"))
+
+    # only what was asked for: 04 alone is regenerated, the edited 03 is not touched
+    result = subprocess.run(cli + ["04"], capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout
+    assert "wrote" in result.stdout and "03_synthetic" not in result.stdout
+    assert bookutils.read(chap / "04_other.ipynb").cells[0].source == "# Other, changed"
+    assert (chap / "03_synthetic.ipynb").read_bytes() == edited
+
+    result = subprocess.run(cli + ["--force"], capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr
+    backups = list(chap.glob("03_synthetic.backup-*.ipynb"))
+    assert len(backups) == 1 and backups[0].read_bytes() == edited
+    assert f"kept the edited 03_synthetic.ipynb as {backups[0]}" in result.stdout
+    assert "raise NotImplementedError()" in bookutils.read(chap / "03_synthetic.ipynb").cells[2].source
+    assert [p.name for p in bookutils.list_notebooks(chap)] == ["03_synthetic.ipynb", "04_other.ipynb"]
+
+
+@pytest.mark.parametrize("change", ["new cell", "deleted cell", "moved cell", "markdown"])
+def test_every_kind_of_edit_counts(tmp_path, change):
+    sol, chap, toc = layout(tmp_path, "03_synthetic.ipynb")
+    path = chap / "03_synthetic.ipynb"
+    nb = bookutils.read(path)
+    if change == "new cell":
+        nb.cells.append(new_code_cell("print('my experiment')"))
+    elif change == "deleted cell":
+        del nb.cells[3]
+    elif change == "moved cell":
+        nb.cells[3], nb.cells[4] = nb.cells[4], nb.cells[3]
+    else:
+        nb.cells[0].source += "\n\nMy notes."
+    bookutils.write(nb, path)
+    edit_cell(sol / "03_synthetic.ipynb", 0, "# Retitled")
+    assert make_chapters.run(sol, chap, toc, out=lambda m: None) == [path]
+    assert bookutils.sources_hash(bookutils.read(path)) == bookutils.sources_hash(nb)
+
+
+def test_what_jupyter_changes_on_save_is_not_an_edit_and_solution_changes_propagate(tmp_path):
+    sol, chap, toc = layout(tmp_path, "03_synthetic.ipynb")
+    path = chap / "03_synthetic.ipynb"
+    nb = bookutils.read(path)
+    for cell in nb.cells:  # what running and saving in JupyterLab does
+        if cell.cell_type == "code":
+            cell.execution_count = 40
+            cell.outputs = [new_output("stream", name="stdout", text="double: not implemented yet\n")]
+            cell.metadata["scrolled"] = True
+    nb.metadata["language_info"]["version"] = "3.99"
+    nb.metadata["widgets"] = {}
+    bookutils.write(nb, path)
+    assert not bookutils.edited_since_generated(path, None)
+    # the solution changed since the chapter was generated: the chapter follows it, no complaint
+    edit_cell(sol / "03_synthetic.ipynb", 3, "print(double(3))")
+    messages = []
+    assert make_chapters.run(sol, chap, toc, out=messages.append) == []
+    assert f"wrote {path}" in messages and not list(chap.glob("*backup*"))
+    assert bookutils.read(path).cells[3].source == "print(double(3))"
+    # a chapter without a stored hash (written before hashes existed) is safe to overwrite only
+    # when its sources are what the generator makes
+    nb = bookutils.read(path)
+    del nb.metadata["minigps"]
+    bookutils.write(nb, path)
+    assert not bookutils.edited_since_generated(path, bookutils.make_chapter(bookutils.read(sol / "03_synthetic.ipynb")))
+    edit_cell(sol / "03_synthetic.ipynb", 3, "print(double(4))")
+    assert make_chapters.run(sol, chap, toc, out=lambda m: None) == [path]
+
+
+def test_cell_metadata_such_as_nbgrader_is_kept_in_the_chapter():
+    sol = synthetic_solution()
+    sol.cells[2].metadata["nbgrader"] = {"grade": False, "solution": True, "locked": False,
+                                         "grade_id": "double", "schema_version": 3}
+    sol.cells[3].metadata["nbgrader"] = {"grade": True, "points": 2, "solution": False,
+                                         "locked": True, "grade_id": "check_double",
+                                         "schema_version": 3}
+    sol.cells[3].metadata["deletable"] = False
+    chapter = bookutils.make_chapter(sol)
+    assert [c.metadata for c in chapter.cells] == [c.metadata for c in sol.cells]
+    assert [c.get("id") for c in chapter.cells] == [c.get("id") for c in sol.cells]
+    assert {k: v for k, v in chapter.metadata.items() if k != "minigps"} == dict(sol.metadata)
+
+
+def tiny_notebook(title, *codes):
+    nb = new_notebook(metadata={"kernelspec": dict(KERNELSPEC)})
+    nb.cells = [new_markdown_cell(f"# {title}")] + [new_code_cell(c) for c in codes]
+    nb.cells[1].source = "def f(x):\n    ### BEGIN SOLUTION\n    return x\n    ### END SOLUTION\n" \
+        + nb.cells[1].source
+    return nb
+
+
+def test_execute_writes_nothing_after_a_failure_and_only_what_was_asked(tmp_path):
+    sol, chap, toc = tmp_path / "solutions", tmp_path / "chapters", tmp_path / "_toc.yml"
+    sol.mkdir()
+    bookutils.write(tiny_notebook("One", "print(f(1))"), sol / "01_one.ipynb")
+    bookutils.write(tiny_notebook("Two", "print(f(2))", "1 / 0"), sol / "02_two.ipynb")
+    bookutils.write(tiny_notebook("Three", "print(f(3))"), sol / "03_three.ipynb")
+    before = {p.name: p.read_bytes() for p in sol.iterdir()}
+    cli = [PY, str(REPO / "book" / "execute.py"), "--solutions", str(sol), "--chapters",
+           str(chap), "--toc", str(toc), "--progress"]
+
+    run = subprocess.run(cli, capture_output=True, text=True, env=clean_env(), timeout=600)
+    assert run.returncode == 1 and "ZeroDivisionError" in run.stderr, run.stdout + run.stderr
+    assert "FAILED (left unchanged, with their chapters): 02_two.ipynb; not run: 03_three.ipynb" \
+        in run.stderr
+    assert "01_one.ipynb: cell 2 of 2" in run.stderr  # progress: notebook, cell, elapsed
+    assert (sol / "01_one.ipynb").read_bytes() != before["01_one.ipynb"]  # ran, written
+    assert (sol / "02_two.ipynb").read_bytes() == before["02_two.ipynb"]
+    assert (sol / "03_three.ipynb").read_bytes() == before["03_three.ipynb"]
+    assert [p.name for p in bookutils.list_notebooks(chap)] == ["01_one.ipynb"] and not toc.exists()
+    executed = bookutils.read(sol / "01_one.ipynb")
+    assert [o.text for o in executed.cells[1].outputs] == ["1\n"]  # no progress in the outputs
+
+    # execute.py 03 runs and regenerates 03 only; chapter 01 (stale now) is left alone
+    edit_cell(sol / "01_one.ipynb", 0, "# One, retitled")
+    chapter_01 = (chap / "01_one.ipynb").read_bytes()
+    run = subprocess.run(cli + ["03"], capture_output=True, text=True, env=clean_env(), timeout=600)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert [p.name for p in bookutils.list_notebooks(chap)] == ["01_one.ipynb", "03_three.ipynb"]
+    assert (chap / "01_one.ipynb").read_bytes() == chapter_01 and toc.exists()
+
+    # an edited chapter: nothing runs, the command says which and how to force it
+    edit_cell(chap / "03_three.ipynb", 1, "def f(x):\n    return x  # mine\nprint(f(3))")
+    edited, solution = (chap / "03_three.ipynb").read_bytes(), (sol / "03_three.ipynb").read_bytes()
+    run = subprocess.run(cli + ["3"], capture_output=True, text=True, env=clean_env(), timeout=600)
+    assert run.returncode == 1
+    assert f"refused: {chap / '03_three.ipynb'} was edited" in run.stderr, run.stderr
+    assert "--force" in run.stderr and "nothing was executed" in run.stderr
+    assert (chap / "03_three.ipynb").read_bytes() == edited
+    assert (sol / "03_three.ipynb").read_bytes() == solution
+
+    # a solution notebook saved from an editor while it ran is not overwritten
+    saver = ("import nbformat\nnb = nbformat.read('04_saved.ipynb', as_version=4)\n"
+             "nb.cells[0].source = '# Saved meanwhile'\nnbformat.write(nb, '04_saved.ipynb')")
+    bookutils.write(tiny_notebook("Saved", saver), sol / "04_saved.ipynb")
+    run = subprocess.run(cli + ["04", "--no-chapters"], capture_output=True, text=True,
+                         env=clean_env(), timeout=600)
+    assert run.returncode == 1 and "changed on disk while it ran" in run.stderr, run.stderr
+    assert bookutils.read(sol / "04_saved.ipynb").cells[0].source == "# Saved meanwhile"
+
+
+def test_backup_names_are_new_and_not_notebooks(tmp_path):
+    path = tmp_path / "03_x.ipynb"
+    path.write_text("{}")
+    first = bookutils.keep_backup(path)
+    second = bookutils.keep_backup(path)
+    assert first != second and first.read_text() == second.read_text() == "{}"
+    assert bookutils.list_notebooks(tmp_path) == [path]
 
 
 def test_chapters_and_toc_are_what_the_generator_makes():
