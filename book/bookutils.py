@@ -31,6 +31,11 @@ PARTS = [
 ]
 FRONT_MATTER = ["notation"]
 
+# The first line of every check cell (the same text as minigps_book.CHECK_LABEL, test-enforced).
+CHECK_LABEL = ("# CHECK: the output stored below is what a correct solution prints; "
+               "run this cell to check yours.")
+CHECK_CALL = re.compile(r"^[ \t]*check\(", re.MULTILINE)
+
 RAISES_MARKERS = ("NBVAL_RAISES_EXCEPTION",)
 RAISES_TAGS = ("raises-exception", "nbval-raises-exception")
 
@@ -226,6 +231,11 @@ def toc_text(names):
     return "\n".join(lines) + "\n"
 
 
+def is_check_cell(cell):
+    """A code cell that calls minigps_book's ``check(...)`` (at the start of a line)."""
+    return cell.get("cell_type") == "code" and bool(CHECK_CALL.search(cell.get("source", "")))
+
+
 def _cell_marked_raises(cell):
     tags = cell.get("metadata", {}).get("tags", [])
     if any(t in tags for t in RAISES_TAGS):
@@ -251,7 +261,8 @@ def _output_texts(output):
 def hygiene_problems(nb, role):
     """Ways ``nb`` breaks the book's notebook rules; ``role`` is "solution" or "chapter".
 
-    Both: python3 kernelspec, a markdown ``# Title`` first cell, no empty code cells, no SVG
+    Both: python3 kernelspec, a markdown ``# Title`` first cell, no empty code cells, every check
+    cell starting with ``CHECK_LABEL``, no SVG
     outputs, no stderr output, no memory addresses in outputs. Solutions also: code cells executed
     in order 1..N, no error outputs except in cells marked to raise, at least one solution region,
     every region inside a function (indented), so that the chapter still runs top to bottom.
@@ -273,6 +284,9 @@ def hygiene_problems(nb, role):
         where = f"cell {number}"
         if not cell.source.strip():
             problems.append(f"{where}: empty code cell (delete it)")
+        if is_check_cell(cell) and cell.source.split("\n", 1)[0] != CHECK_LABEL:
+            problems.append(f"{where}: a check cell must start with the line {CHECK_LABEL!r} "
+                            "(run book/label_checks.py)")
         for output in cell.get("outputs", []):
             kind = output.get("output_type")
             if "image/svg+xml" in output.get("data", {}):

@@ -2,8 +2,11 @@
 
 ``minigps`` never imports this package. The notebooks use :func:`check` in their exercise
 check cells and :func:`choose` to carry on with the reference implementation when an exercise
-is not solved yet.
+is not solved yet; :func:`stored` loads a study stored in ``results/`` (see ``book/study.py``),
+:func:`live` runs its reduced version and :func:`assert_within` compares the two.
 """
-from .checks import Args, Verdict, check, choose, evaluate, seeded, strict_mode
+from .studies import assert_within, live, stored
+from .checks import CHECK_LABEL, Args, Case, Verdict, check, choose, describe, evaluate, seeded, strict_mode
 
-__all__ = ["Args", "Verdict", "check", "choose", "evaluate", "seeded", "strict_mode"]
+__all__ = ["CHECK_LABEL", "Args", "Case", "Verdict", "assert_within", "check", "choose", "describe",
+           "evaluate", "live", "seeded", "stored", "strict_mode"]

@@ -27,7 +27,7 @@ import bookutils  # noqa: E402
 import make_chapters  # noqa: E402
 
 from minigps_book import checks  # noqa: E402
-from minigps_book.checks import Args, check, choose, evaluate, seeded  # noqa: E402
+from minigps_book.checks import Args, Case, check, choose, evaluate, seeded  # noqa: E402
 
 PY = sys.executable
 KERNELSPEC = {"display_name": "Python 3 (ipykernel)", "language": "python", "name": "python3"}
@@ -461,7 +461,7 @@ def random_system(rng):
 def verdict_of(capsys, *args, **kwargs):
     assert check(*args, **kwargs) is None
     out, err = capsys.readouterr()
-    assert err == "" and out.count("\n") == 1
+    assert err == ""
     return out.strip()
 
 
@@ -470,12 +470,108 @@ def test_check_verdicts(capsys):
         "right_solve: all 5 cases passed"
     assert verdict_of(capsys, unsolved_solve, reference_solve, random_system) == \
         "unsolved_solve: not implemented yet"
-    assert verdict_of(capsys, wrong_solve, reference_solve, random_system, n=3) == \
-        "wrong_solve: case 1 of 3 failed: max abs error 0.25 in output[0]"
+    A, b = seeded(random_system, n=1)[0]
+    x = np.linalg.solve(A, b)
+    assert verdict_of(capsys, wrong_solve, reference_solve, random_system, n=3) == (
+        "wrong_solve: 3 of 3 cases failed\n"
+        "  kind \"random case\" (3 of 3 failed): case 1, with A=array (3, 3), b=array (3,)\n"
+        "      output[0]: 1 of 3 entries wrong, max abs error 0.25; first output[0][0]: "
+        f"expected {x[0]:.4g}, got {x[0] + 0.25:.4g}")
     msg = verdict_of(capsys, crashing_solve, reference_solve, random_system, name="solve")
-    assert msg.startswith("solve: case 1 of 5 raised ValueError: ")
+    lines = msg.splitlines()
+    assert lines[0] == "solve: 5 of 5 cases failed" and "raised ValueError: " in lines[2]
+    line = crashing_solve.__code__.co_firstlineno + 1
+    assert lines[3].strip() == f"in crashing_solve, line {line}: return A @ b[:1]"  # the line, shown
     assert verdict_of(capsys, wrong_solve, reference_solve, random_system, atol=0.3) == \
         "wrong_solve: all 5 cases passed"
+
+
+def test_check_cannot_be_fooled(capsys):
+    def complex_solve(A, b):  # the right real part
+        x, info = reference_solve(A, b)
+        return x + 1e-3j, info
+
+    assert "output[0] holds complex numbers (largest imaginary part 0.001), expected real ones" \
+        in verdict_of(capsys, complex_solve, reference_solve, random_system)
+
+    def labels(n):
+        return np.array(["peg", "ring", "peg"][:n])
+
+    assert evaluate(lambda n: np.array(["peg", "ring", "peg"][:n]), labels, [3, 2], name="f").passed
+    assert "output[1] is 'peg', expected 'ring'" in evaluate(
+        lambda n: np.array(["peg"] * n), labels, [3], name="f").message
+    assert evaluate(lambda n: ("a", np.arange(n)), lambda n: ("a", np.arange(n)), [2]).passed
+    assert not evaluate(lambda x: 1.0000001, lambda x: 1.0, [0], rtol=0, atol=0).passed
+
+
+def test_check_time_limit_and_sys_exit(capsys):
+    import threading
+
+    def endless(A, b):
+        while True:
+            pass
+
+    start = time.perf_counter()
+    msg = verdict_of(capsys, endless, reference_solve, random_system, time_limit=0.5)
+    assert time.perf_counter() - start < 5
+    assert msg.startswith("endless: did not return within 0.5 s (kind \"random case\", case 1 of 5")
+    assert choose(endless, reference_solve, quiet=True) is reference_solve
+    time.sleep(0.2)  # the abandoned loop was stopped, not left spinning
+    assert not [t for t in threading.enumerate() if t.name == "minigps-check"]
+
+    def exiting(A, b):
+        sys.exit("done")
+
+    msg = verdict_of(capsys, exiting, reference_solve, random_system)
+    line = exiting.__code__.co_firstlineno + 1
+    assert "called sys.exit('done')" in msg and f"in exiting, line {line}: sys.exit(\"done\")" in msg
+
+
+def helper_stub(A):
+    # YOUR CODE HERE
+    raise NotImplementedError()
+
+
+def solve_with_helper(A, b):
+    return np.linalg.solve(helper_stub(A), b)
+
+
+def solve_with_library_stub(A, b):
+    import logging
+    logging.Handler().emit(None)  # a library's abstract method: raises NotImplementedError
+
+
+def test_not_implemented_comes_from_the_readers_code(capsys):
+    assert verdict_of(capsys, solve_with_helper, reference_solve, random_system) == \
+        "solve_with_helper: not implemented yet (helper_stub, which it calls, raises NotImplementedError)"
+    assert choose(solve_with_helper, reference_solve, quiet=True) is reference_solve
+    lambda_stub = evaluate(lambda A, b: helper_stub(A), reference_solve, random_system, name="f")
+    assert lambda_stub.status == "not implemented"
+    msg = verdict_of(capsys, solve_with_library_stub, reference_solve, random_system)
+    assert "raised NotImplementedError" in msg and "(raised inside logging.emit)" in msg
+    assert "not implemented yet" not in msg  # the reader did write it: a library raised
+
+
+def test_failing_check_names_every_failing_kind(capsys):
+    def reference(x, scale=1.0):
+        return scale * np.abs(x)
+
+    def sloppy(x, scale=1.0):  # forgets the sign and ignores scale
+        return x
+
+    cases = [Case("positive entries", Args(np.array([1.0, 2.0]))),
+             Case("negative entries", Args(np.array([-1.0, -2.0, -3.0]))),
+             Case("negative entries", Args(np.array([[-4.0]]))),
+             Case("scaled", Args(np.array([1.0]), scale=3.0))]
+    msg = verdict_of(capsys, sloppy, reference, cases)
+    assert msg.splitlines() == [
+        "sloppy: 3 of 4 cases failed",
+        "  kind \"negative entries\" (2 of 2 failed): case 2, with x=array (3,)",
+        "      output: 3 of 3 entries wrong, max abs error 6; first output[0]: expected 1, got -1",
+        "  kind \"scaled\" (1 of 1 failed): case 4, with x=array (1,), scale=3",
+        "      output: 1 of 1 entries wrong, max abs error 2; first output[0]: expected 3, got 1",
+    ]
+    assert evaluate(sloppy, reference, {"positive": np.ones(2), "zero": np.zeros(1)}).passed
 
 
 def test_check_passed_output_is_the_same_for_any_correct_solution(capsys):
@@ -502,16 +598,20 @@ def test_check_nested_outputs_and_cases():
 
     cases = [Args(3, gain=1.0), (4, 2.0), {"T": 2, "gain": 0.5}]
     assert evaluate(ref, ref, cases).message == "ref: all 3 cases passed"
-    assert evaluate(off_k, ref, cases).message == \
-        "off_k: case 1 of 3 failed: max abs error 0.5 in output.k"
-    assert evaluate(lambda T, gain: (1, 2), ref, cases, name="f").message == \
-        "f: case 1 of 3 failed: output is a tuple, expected a LinearGaussianController"
-    assert evaluate(lambda x: np.zeros(3), lambda x: np.zeros((3, 1)), [0], name="f").message \
-        == "f: case 1 of 1 failed: output has shape (3,), expected (3, 1)"
-    assert evaluate(lambda x: {"a": 1.0}, lambda x: {"a": 1.0, "b": 2.0}, [0], name="f").message \
-        == "f: case 1 of 1 failed: output has no key 'b'"
-    assert evaluate(lambda x: np.nan, lambda x: 1.0, [0], name="f").message == \
-        "f: case 1 of 1 failed: output contains NaN"
+    def last(verdict):
+        return verdict.message.splitlines()[-1].strip()
+
+    assert last(evaluate(off_k, ref, cases)).startswith(
+        "output.k: 6 of 6 entries wrong, max abs error 0.5; first output.k[0, 0]: expected 1, got 1.5")
+    assert "case 1, with T=3, gain=1" in evaluate(off_k, ref, cases).message
+    assert last(evaluate(lambda T, gain: (1, 2), ref, cases, name="f")) == \
+        "output is a tuple, expected a LinearGaussianController"
+    assert last(evaluate(lambda x: np.zeros(3), lambda x: np.zeros((3, 1)), [0], name="f")) \
+        == "output has shape (3,), expected (3, 1)"
+    assert last(evaluate(lambda x: {"a": 1.0}, lambda x: {"a": 1.0, "b": 2.0}, [0], name="f")) \
+        == "output has no key 'b'"
+    assert last(evaluate(lambda x: np.nan, lambda x: 1.0, [0], name="f")) == \
+        "output is NaN, expected 1"
     assert evaluate(lambda x: 1, lambda x: 1.0, [0], name="f").passed
 
 
@@ -544,7 +644,7 @@ def test_choose_follows_the_latest_check(capsys):
     assert choose(never_checked, reference_solve) is reference_solve
     assert choose(right_solve, reference_solve, quiet=True) is right_solve
     lines = [line for line in capsys.readouterr().out.splitlines() if "the rest of" in line]
-    ref = f"the reference {reference_solve.__module__}.reference_solve"
+    ref = f"{reference_solve.__module__}.reference_solve instead"
     assert lines == [
         "right_solve: your implementation passed its check; the rest of this notebook uses it",
         f"solve: not implemented yet; the rest of this notebook uses {ref}",
@@ -582,7 +682,7 @@ E2E_CELLS = [
              "from minigps_book import check, choose"),
     ("code", "def reference_double(x):\n    return x + x"),
     ("code", "def double(x):\n    ### BEGIN SOLUTION\n    return 2 * x\n    ### END SOLUTION"),
-    ("code", "check(double, reference_double, lambda rng: rng.normal(size=3))"),
+    ("code", checks.CHECK_LABEL + "\ncheck(double, reference_double, lambda rng: rng.normal(size=3))"),
     ("code", "impl = choose(double, reference_double)\nprint(impl(np.arange(3)))"),
     ("code", "fig, ax = plt.subplots(figsize=(2, 2))\nax.plot([0, 1], [1, 0])\nplt.show()"),
     ("code", "# NBVAL_RAISES_EXCEPTION\nraise ValueError('an error the chapter shows')"),

@@ -1,0 +1,106 @@
+"""Stored studies (book/study.py, minigps_book.studies, results/): the stored results match the
+source that made them, and the mechanism works end to end on a tiny synthetic study."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from minigps_book import studies
+from minigps_book.studies import assert_within, stored
+
+REPO = Path(__file__).resolve().parent.parent
+PY = sys.executable
+RESULT_FILES = sorted((REPO / "results").glob("*.json"))
+FIELDS = {"study", "command", "date", "seeds", "source_sha256", "definition", "runs", "reduced"}
+
+
+@pytest.mark.parametrize("path", RESULT_FILES, ids=lambda p: p.name)
+def test_stored_result_matches_the_current_source(path):
+    record = json.loads(path.read_text())
+    assert FIELDS <= set(record), f"{path.name} lacks {FIELDS - set(record)}"
+    result = studies.Stored(record, path)
+    assert result.is_current(), (
+        f"{path.relative_to(REPO)} was made from other source than today's minigps/, "
+        f"minigps_worlds/ or study definition (hash {record['source_sha256'][:12]}): regenerate it "
+        f"with `{record['command']}`")
+    assert record["runs"] and all({"spec", "result", "seconds"} <= set(r) for r in record["runs"])
+
+
+@pytest.mark.parametrize("name", studies.names())
+def test_study_definitions(name):
+    study = studies.load(name)
+    full, reduced = study.specs(), study.specs(reduced=True)
+    assert 0 < len(reduced) < len(full)
+    assert all(spec in full for spec in reduced), "the reduced study must be a subset of the full one"
+    assert all("seed" in spec for spec in full)
+    json.dumps(full)  # specs are stored as JSON
+    assert study.CHAPTER and study.DESCRIPTION
+
+
+TINY = '''"""A tiny synthetic study: the mean of n draws from N(mu, 1)."""
+import numpy as np
+
+DESCRIPTION = "mean of n normal draws"
+CHAPTER = "00_test"
+{extra}
+
+def specs(reduced=False):
+    return [{{"mu": mu, "seed": s}} for mu in (0.0, 5.0) for s in (range(1) if reduced else range(4))]
+
+
+def run(spec):
+    if spec["mu"] > 100:
+        raise RuntimeError("boom")
+    rng = np.random.default_rng(spec["seed"])
+    return {{"mean": float(rng.normal(spec["mu"], 1.0, 50).mean())}}
+'''
+
+
+def test_a_tiny_study_end_to_end(tmp_path):
+    definition = tmp_path / "tiny.py"
+    definition.write_text(TINY.format(extra=""))
+    results = tmp_path / "results"
+    cli = [PY, str(REPO / "book" / "study.py"), str(definition), "--results", str(results)]
+    run = subprocess.run(cli, capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert "tiny: run 3 of 8" in run.stderr and "elapsed 0:0" in run.stderr and "left about" in run.stderr
+    assert "wrote" in run.stdout
+    record = json.loads((results / "tiny.json").read_text())
+    assert record["command"] == f"python book/study.py {definition} --results {results}"
+    assert record["seeds"] == [0, 1, 2, 3] and record["reduced"] is False
+    assert record["date"].endswith("Z") and len(record["runs"]) == 8
+    assert record["definition"] == str(definition.resolve())
+
+    full = stored("tiny", results=results)
+    assert full.is_current() and "8 runs, seeds 0-3" in full.caption()
+    lo, hi = full.interval("mean", mu=5.0)
+    assert 4.5 < lo <= hi < 5.5 and len(full.values("mean", mu=0.0)) == 4
+
+    # the reduced study, run live, lies within the stored intervals of its kinds
+    study = studies.load(definition)
+    live = [{"spec": s, "result": study.run(s)} for s in study.specs(reduced=True)]
+    checked = assert_within(live, full, "mean", by=("mu",))
+    assert [kind for kind, _, _ in checked] == [{"mu": 0.0}, {"mu": 5.0}]
+    wrong = [{"spec": {"mu": 0.0, "seed": 9}, "result": {"mean": 3.0}}]
+    with pytest.raises(AssertionError, match="outside the stored interval.*regenerate it: python book/study.py"):
+        assert_within(wrong, full, "mean", by=("mu",))
+
+    # the stored source hash follows the study's own definition (minigps/ and minigps_worlds/ too)
+    definition.write_text(TINY.format(extra="SCALE = 2.0"))
+    assert not stored("tiny", results=results).is_current()
+
+    # a failing run writes nothing
+    definition.write_text(TINY.format(extra="").replace('(0.0, 5.0)', '(0.0, 500.0)'))
+    before = (results / "tiny.json").read_bytes()
+    run = subprocess.run(cli, capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert run.returncode != 0 and "not written" in run.stderr and "boom" in run.stderr
+    assert (results / "tiny.json").read_bytes() == before
+
+
+def test_source_hash_covers_the_library():
+    files = {p.relative_to(REPO).parts[0] for p in studies.source_files(studies.load("adaptive_ablation"))}
+    assert files == {"minigps", "minigps_worlds", "minigps_book"}
+    names = {p.name for p in studies.source_files(studies.load("gps_knobs"))}
+    assert {"gps.py", "_gps2d.py", "gps_knobs.py", "learning.py"} <= names
