@@ -7,11 +7,11 @@ prints a verdict:
     lqr_backward: all 5 cases passed
     lqr_backward: not implemented yet
     next_sample_count: 2 of 10 cases failed
-      kind "at n_max" (1 of 1 failed): case 5, with n=12, analytic=-512, mc=array (12,), n_min=2, n_max=12
+      kind "at n_max", 1 of 1: case 5, with n=12, analytic=-512, mc=array (12,), n_min=2, n_max=12
         output is 13, expected 12
-      kind "one rollout" (1 of 1 failed): ...
+      kind "one rollout", 1 of 1: ...
     lqr_backward: 1 of 5 cases failed
-      kind "random case" (1 of 5 failed): case 1, with dynamics=LinearGaussianDynamics T=3 dX=2 dU=1, ...
+      kind "random case", 1 of 5: case 1, with dynamics=LinearGaussianDynamics T=3 dX=2 dU=1, ...
         raised ValueError: shapes (3,2) and (3,) not aligned
         in lqr_backward, line 7: K = Quu @ Qux
 
@@ -437,7 +437,8 @@ def evaluate(student_fn, reference_fn, cases, *, name=None, rtol=1e-6, atol=1e-8
         raise ValueError(f"time_limit must be positive, got {time_limit}")
     named = _named_cases(cases, n)
     total = len(named)
-    failures = {}        # kind -> (number of failures, first failing case's report)
+    failures = {}        # (kind, how) -> (number of failures, first failing case's report)
+    failed_cases = set()
     counts = {}
     verdict = None
     for k, (kind, case) in enumerate(named, start=1):
@@ -469,14 +470,17 @@ def evaluate(student_fn, reference_fn, cases, *, name=None, rtol=1e-6, atol=1e-8
             except Exception as exc:  # noqa: BLE001 - a compare() choking on a wrong output
                 problem = f"the comparison failed on the output: {type(exc).__name__}: {exc}"
         if problem:
-            seen, first = failures.get(kind, (0, None))
+            # one report per kind of case and way of failing (an exception, a wrong field)
+            how = problem.split("\n")[0].split(":")[0].split(" (")[0]
+            how = how if how.startswith("raised") or how.startswith("called") else how.split(" ")[0]
+            seen, first = failures.get((kind, how), (0, None))
+            failed_cases.add(k)
             report = f"case {k}, with {used}\n    " + problem.replace("\n", "\n    ")
-            failures[kind] = (seen + 1, first or report)
+            failures[(kind, how)] = (seen + 1, first or report)
     if verdict is None and failures:
-        wrong = sum(c for c, _ in failures.values())
-        lines = [f"{name}: {wrong} of {total} case{'s' if total > 1 else ''} failed"]
-        for kind, (count, report) in failures.items():
-            lines.append(f"  kind \"{kind}\" ({count} of {counts_total(named, kind)} failed): "
+        lines = [f"{name}: {len(failed_cases)} of {total} case{'s' if total > 1 else ''} failed"]
+        for (kind, _), (count, report) in failures.items():
+            lines.append(f"  kind \"{kind}\", {count} of {counts_total(named, kind)}: "
                          + report.replace("\n", "\n  "))
         verdict = Verdict("failed", "\n".join(lines))
     if verdict is None:

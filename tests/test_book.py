@@ -474,7 +474,7 @@ def test_check_verdicts(capsys):
     x = np.linalg.solve(A, b)
     assert verdict_of(capsys, wrong_solve, reference_solve, random_system, n=3) == (
         "wrong_solve: 3 of 3 cases failed\n"
-        "  kind \"random case\" (3 of 3 failed): case 1, with A=array (3, 3), b=array (3,)\n"
+        "  kind \"random case\", 3 of 3: case 1, with A=array (3, 3), b=array (3,)\n"
         "      output[0]: 1 of 3 entries wrong, max abs error 0.25; first output[0][0]: "
         f"expected {x[0]:.4g}, got {x[0] + 0.25:.4g}")
     msg = verdict_of(capsys, crashing_solve, reference_solve, random_system, name="solve")
@@ -566,12 +566,24 @@ def test_failing_check_names_every_failing_kind(capsys):
     msg = verdict_of(capsys, sloppy, reference, cases)
     assert msg.splitlines() == [
         "sloppy: 3 of 4 cases failed",
-        "  kind \"negative entries\" (2 of 2 failed): case 2, with x=array (3,)",
+        "  kind \"negative entries\", 2 of 2: case 2, with x=array (3,)",
         "      output: 3 of 3 entries wrong, max abs error 6; first output[0]: expected 1, got -1",
-        "  kind \"scaled\" (1 of 1 failed): case 4, with x=array (1,), scale=3",
+        "  kind \"scaled\", 1 of 1: case 4, with x=array (1,), scale=3",
         "      output: 1 of 1 entries wrong, max abs error 2; first output[0]: expected 3, got 1",
     ]
     assert evaluate(sloppy, reference, {"positive": np.ones(2), "zero": np.zeros(1)}).passed
+
+    def fragile(x, scale=1.0):  # right for vectors, wrong for a matrix, crashes on one entry
+        if x.size == 1:
+            raise IndexError("no second entry")
+        return scale * np.abs(x) + (x.ndim > 1)
+
+    lines = evaluate(fragile, reference, [Args(np.ones(2)), Args(np.ones((2, 2))), Args(np.ones(1)),
+                                          Args(-np.ones(3))]).message.splitlines()
+    assert lines[0] == "fragile: 2 of 4 cases failed"  # both ways of failing are shown
+    assert lines[1].startswith('  kind "random case", 1 of 4: case 2, with x=array (2, 2)')
+    assert lines[3].startswith('  kind "random case", 1 of 4: case 3, with x=array (1,)')
+    assert lines[4].strip() == "raised IndexError: no second entry"
 
 
 def test_check_passed_output_is_the_same_for_any_correct_solution(capsys):

@@ -3,8 +3,8 @@
 Samples to success: the total rollouts until the first iteration after which the learned
 controller passes 5/5 test rollouts (seeds 1000-1004); a run that has not succeeded by BUDGET
 samples is stopped and counted as unsolved (``samples`` is then the budget). The full study is the
-chapter's ``FULL = True``: six seeds, six configurations; the reduced one (run live in the chapter)
-is seed 0 of the four basic configurations.
+chapter's ``FULL = True``: six seeds, six configurations; the reduced one is what the chapter runs
+live by default: seeds 0-2 of the four basic configurations.
 
 To adapt: CONFIGS are keyword arguments of ``minigps_worlds.learn`` (and so of
 ``minigps.trajopt.train``); rename a setting there if the library renames it.
@@ -30,7 +30,7 @@ BASIC = list(CONFIGS)[:4]
 
 
 def specs(reduced=False):
-    seeds = range(1) if reduced else range(6)
+    seeds = range(3) if reduced else range(6)
     configs = BASIC if reduced else list(CONFIGS)
     return [{"task": task, "config": config, "seed": seed}
             for task in TASKS for config in configs for seed in seeds]
