@@ -53,7 +53,7 @@ def run(spec):
 
 def table(result):
     """Mean samples to success per configuration and task (unsolved runs counted as the budget)."""
-    lines = [f"{'configuration':24s}" + "".join(f"| {task:>22s} " for task in TASKS)]
+    lines = [f"{'configuration':24s}" + "".join(f"| {task + ': mean samples to success':33s}" for task in TASKS)]
     configs = [c for c in CONFIGS if result.select(config=c)]
     for config in configs:
         line = f"{config:24s}"
@@ -61,10 +61,10 @@ def table(result):
             runs = result.select(task=task, config=config)
             samples = [r["result"]["samples"] for r in runs]
             unsolved = sum(not r["result"]["solved"] for r in runs)
-            mean = ("  >=" if unsolved else "    ") + f"{np.mean(samples):4.1f}"
-            line += f"| {mean} ({len(runs)} runs, {unsolved} unsolved) "
-        lines.append(line)
-    return "\n".join(lines)
+            mean = (">=" if unsolved else "  ") + f"{np.mean(samples):4.1f}"
+            line += f"| {mean} ({len(runs)} runs, {unsolved} unsolved)".ljust(35)
+        lines.append(line.rstrip())
+    return "\n".join(line.rstrip() for line in lines)
 
 
 def plot(result, ax):
