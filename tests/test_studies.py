@@ -104,3 +104,30 @@ def test_source_hash_covers_the_library():
     assert files == {"minigps", "minigps_worlds", "minigps_book"}
     names = {p.name for p in studies.source_files(studies.load("gps_knobs"))}
     assert {"gps.py", "_gps2d.py", "gps_knobs.py", "learning.py"} <= names
+
+
+def test_study_cells_are_inserted_once_and_updated_in_place():
+    sys.path.insert(0, str(REPO / "book"))
+    import study_cells
+    from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
+
+    nb = new_notebook()
+    nb.cells = [new_markdown_cell("# 07"), new_code_cell('print("3. adapting N as well ...")'),
+                new_markdown_cell("### What was measured")]
+    entry = {"notebook": "07_x", "after": 'print("3. adapting N as well',
+             "cells": [("markdown", "m-id", "text"), ("code", "c-id", "print(1)")]}
+    assert study_cells.apply(nb, entry)
+    assert [c.get("id") for c in nb.cells][1:4] == [nb.cells[1].id, "m-id", "c-id"]
+    assert not study_cells.apply(nb, entry) and len(nb.cells) == 5  # idempotent
+    entry["cells"][1] = ("code", "c-id", "print(2)")
+    assert study_cells.apply(nb, entry) and nb.cells[3].source == "print(2)" and len(nb.cells) == 5
+    assert all(any(e["after"] in c.source for c in bookutils_read(REPO / "solutions" / f"{e['notebook']}.ipynb").cells)
+               or any(cid == c.get("id") for _, cid, _ in e["cells"]
+                      for c in bookutils_read(REPO / "solutions" / f"{e['notebook']}.ipynb").cells)
+               for e in study_cells.CELLS), "an anchor of book/study_cells.py is gone from its notebook"
+
+
+def bookutils_read(path):
+    import nbformat
+    with open(path, encoding="utf-8") as f:
+        return nbformat.read(f, as_version=4)
