@@ -4,7 +4,7 @@ title: "minigps: guided policy search, one piece at a time"
 author: "the minigps authors"
 copyright: "2026"
 only_build_toc_files: true
-exclude_patterns: [_build, "**.ipynb_checkpoints", "*.py", "README*"]
+exclude_patterns: [_build, _mathjax_static, "**.ipynb_checkpoints", "*.py", "README*"]
 
 execute:
   execute_notebooks: "off"
@@ -28,3 +28,9 @@ launch_buttons:
 sphinx:
   config:
     html_show_copyright: false
+    # MathJax 3 ships with the book, so the maths renders offline: book/build_html.py stages it
+    # from the django-static-mathjax package into _mathjax_static/mathjax/, which the build
+    # copies to _static/mathjax/; a relative mathjax_path is taken relative to _static/. MyST
+    # adds the mathjax3_config options it needs.
+    html_static_path: [_mathjax_static]
+    mathjax_path: mathjax/tex-chtml.js
