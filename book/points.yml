@@ -1,0 +1,32 @@
+# Points of every exercise of the book, for nbgrader (book/grading.py, book/INSTRUCTORS.md).
+# notebook stem -> exercise -> points. An exercise is named by the first function its solution
+# cell defines (the cell with "### BEGIN SOLUTION"); its graded cell is the next cell that calls
+# check(<that name>, ...). `python book/grading.py mark` writes these into the solution
+# notebooks' cell metadata and fails if this file and the notebooks disagree.
+01_problem:
+  point_penalty: 2
+  alpha_for_inflection: 2
+02_lqr:
+  lqr_backward: 4
+03_linear_gaussian:
+  forward_marginals: 3
+  trajectory_kl: 3
+04_kl_update:
+  neg_log_prob_cost: 2
+  dual_search: 4
+05_dynamics:
+  e_step: 2
+  m_step: 3
+  fit_with_prior: 4
+06_trajopt:
+  expand_cost: 2
+  iterate: 4
+07_adaptive:
+  next_epsilon: 2
+  next_sample_count: 2
+08_neural_networks:
+  backprop: 4
+  weighted_loss_and_grad: 2
+09_gps:
+  policy_step: 4
+  policy_kl: 3
