@@ -34,3 +34,7 @@ sphinx:
     # adds the mathjax3_config options it needs.
     html_static_path: [_mathjax_static]
     mathjax_path: mathjax/tex-chtml.js
+    # "$$...$$" inside a paragraph (text on the lines before and after it) is display maths, as
+    # in JupyterLab; without this MyST reads it as "$" + inline maths and garbles the rest of the
+    # paragraph (seen in chapters 03-09). Jupyter Book 1 ignores this key under parse:.
+    myst_dmath_double_inline: true

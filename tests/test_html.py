@@ -150,7 +150,10 @@ def maths_notebook():
     nb.cells = [
         new_markdown_cell("# 01 Maths offline\n\nInline $\\mathbf{x}_t$ and a display\n\n"
                           "$$\\mathbf{u}_t = \\mathbf{K}_t \\mathbf{x}_t + \\mathbf{k}_t$$\n\n"
-                          "\\begin{align}\n\\eta &= \\epsilon \\\\\n\\lambda &= 1\n\\end{align}"),
+                          "\\begin{align}\n\\eta &= \\epsilon \\\\\n\\lambda &= 1\n\\end{align}\n\n"
+                          "A display inside a paragraph, as the chapters write them:\n"
+                          "$$p(\\mathbf{u}_t \\mid \\mathbf{x}_t), \\qquad t = 0, \\dots, T-1,$$\n"
+                          "and the paragraph goes on with $\\mathbf{k}_t$."),
         new_code_cell("print(1 + 1)", execution_count=1,
                       outputs=[new_output("stream", name="stdout", text="2\n")]),
     ]
@@ -182,7 +185,14 @@ def test_maths_pages_load_the_shipped_mathjax(small_book):
         mathjax = [ref for tag, ref in page.refs if tag == "script" and "mathjax" in ref.lower()]
         assert [urlsplit(ref).path for ref in mathjax] == ["_static/mathjax/tex-chtml.js"], name
     text = (small_book / "01_maths.html").read_text(encoding="utf-8")
-    assert len(re.findall(r'class="(amsmath )?math notranslate nohighlight', text)) == 3
+    assert len(re.findall(r'class="(amsmath )?math notranslate nohighlight', text)) == 5
+    # the display inside a paragraph is display maths (myst_dmath_double_inline), not "$" and
+    # inline maths that swallow the rest of the paragraph
+    paragraph = text[text.index("A display inside a paragraph"):]
+    paragraph = paragraph[:paragraph.index("</p>")]
+    assert "$" not in paragraph
+    assert re.search(r'<div class="math notranslate nohighlight">\s*\\\[p\(\\mathbf\{u\}_t', paragraph)
+    assert '<span class="math notranslate nohighlight">\\(\\mathbf{k}_t\\)</span>' in paragraph
     shipped = small_book / "_static" / "mathjax"
     # MathJax builds its font URLs from its own location: the CommonHTML fonts must be there,
     # and the TeX extensions it autoloads.
