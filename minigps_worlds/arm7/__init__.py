@@ -1,0 +1,27 @@
+"""The MuJoCo 7-DoF arm of Part II: a PR2-like right arm holding an object over a fixture, the
+paper's Section VII tasks (Table I: the lego block and the ring), through the environment
+protocol of DESIGN.md so that ``minigps.trajopt.train`` and ``minigps.gps.train`` run on it.
+
+- ``ArmEnv(scene="lego"|"ring", ...)``: the environment (dX = 39 for lego, 33 for the ring).
+- ``scenes``: ``Scene``, ``lego()``, ``ring()``, ``SCENES`` (name -> builder).
+- ``KinematicBaseline``, ``kinematic_baseline``, ``rollout``, ``successes``: Table I's baseline.
+- ``start_controller``, ``pd_gains``, ``limit_scaled_controller``: the inertia-scaled start
+  controller (and the 2D recipe that fails here).
+- ``Kinematics``, ``compose``: the model, forward/inverse kinematics, the joint-space inertia.
+- ``images``, ``frame``, ``filmstrip``, ``animate``: offscreen pictures.
+
+Import this package before ``mujoco`` on a headless machine (it sets ``MUJOCO_GL=egl``).
+"""
+from . import _gl  # noqa: F401  (must run before mujoco is imported)
+from . import scenes
+from .baseline import KinematicBaseline, kinematic_baseline, rollout, successes
+from .env import CM, START_OFFSET, ArmEnv
+from .model import JOINTS, TABLE_Z, TIMESTEP, TORQUE_LIMIT, Kinematics, compose
+from .recipe import limit_scaled_controller, pd_gains, start_controller
+from .render import animate, filmstrip, frame, images
+from .scenes import SCENES, Scene
+
+__all__ = ["ArmEnv", "CM", "JOINTS", "KinematicBaseline", "Kinematics", "SCENES", "START_OFFSET", "Scene",
+           "TABLE_Z", "TIMESTEP", "TORQUE_LIMIT", "animate", "compose", "filmstrip", "frame", "images",
+           "kinematic_baseline", "limit_scaled_controller", "pd_gains", "rollout", "scenes", "start_controller",
+           "successes"]
