@@ -280,3 +280,22 @@ def test_rendering_works_offscreen_and_prints_nothing(capfd):
     assert imgs.shape == (2, 24, 32, 3)
     out, err = capfd.readouterr()
     assert out == "" and err == ""
+
+
+def test_decoupled_joint_model_against_integration_and_monte_carlo():
+    from minigps_worlds.arm7 import recipe
+    m, c, dt, kp, kd = 0.046, 0.1, 0.05, 0.046 * 36, 2 * 6 * 0.046
+    Phi, G = recipe.held_torque_step(m, c, dt)
+    s, u, h = np.array([0.02, -0.3]), 0.4, 1e-5  # fine explicit integration of m qdd = u - c qd
+    x = s.copy()
+    for _ in range(int(round(dt / h))):
+        x = x + h * np.array([x[1], (u - c * x[1]) / m])
+    np.testing.assert_allclose(Phi @ s + G * u, x, rtol=1e-3)
+    std = recipe.stationary_std(m, c, dt, kp, kd)
+    r, A = rng(3), Phi - np.outer(G, [kp, kd])
+    S = np.zeros((4000, 2))
+    for _ in range(200):  # 200 steps x 4000 chains, far past the ~0.2 s settling time
+        S = S @ A.T + np.outer(r.standard_normal(4000), G)
+    assert abs(S[:, 0].std() / std - 1) < 0.05
+    with pytest.raises(ValueError, match="unstable"):
+        recipe.stationary_std(m, c, dt, 2 * 10.0, 0.5 * 10.0)  # the 2D recipe's wrist gains

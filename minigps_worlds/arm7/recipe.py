@@ -47,3 +47,61 @@ def limit_scaled_controller(env, condition=0, kp=2.0, kd=0.5, noise=0.1):
     C = np.broadcast_to(np.diag((validate.positive("noise", noise, allow_zero=True) * lim) ** 2 + 1e-12),
                         pd.C.shape).copy()
     return LinearGaussianController(pd.K, pd.k, C)
+
+
+def held_torque_step(m, c, dt):
+    """One control step of a single joint driven by a torque held for dt: (Phi (2, 2), Gamma (2,)).
+
+    m: inertia (kg m^2), c: viscous damping (N m s/rad); the joint obeys m qddot = u - c qdot with u
+    constant over the step, so [q, qdot]_{k+1} = Phi [q, qdot]_k + Gamma u_k exactly.
+    """
+    a = c / m
+    if a * dt < 1e-8:  # no damping: the limits of the expressions below
+        e1, e2 = dt, dt**2 / 2
+    else:
+        e1 = (1 - np.exp(-a * dt)) / a  # integral of exp(-a s) over the step
+        e2 = (dt - e1) / a  # integral of the above from 0 to s, over the step
+    Phi = np.array([[1.0, e1], [0.0, np.exp(-a * dt)]])
+    return Phi, np.array([e2, e1]) / m
+
+
+def stationary_std(m, c, dt, kp, kd):
+    """Stationary std (rad) of a joint's angle under u = -kp q - kd qdot + w, w ~ N(0, 1) N m held
+    per step (the decoupled model of one joint). Raises ValueError if the loop is unstable."""
+    Phi, G = held_torque_step(m, c, dt)
+    A = Phi - np.outer(G, [kp, kd])
+    if np.max(np.abs(np.linalg.eigvals(A))) >= 1:
+        raise ValueError(f"the loop kp={kp:g}, kd={kd:g} is unstable for inertia {m:g} at dt={dt:g}")
+    # P = A P A' + G G'  <=>  (I - A kron A) vec(P) = vec(G G')
+    P = np.linalg.solve(np.eye(4) - np.kron(A, A), np.outer(G, G).ravel()).reshape(2, 2)
+    return float(np.sqrt(P[0, 0]))
+
+
+def design_start_gains(m, c, lever, dt, omega, spread):
+    """Gains and noise for the start controller from the joint-space inertia (all (n,) arrays).
+
+    m: diag of M (kg m^2); c: joint damping; lever: |dp/dq_j| (m/rad), how far the object point
+    moves per radian of joint j; dt: control step; omega: bandwidth (rad/s); spread: m, the rms
+    distance by which the noise should move the object point. Each joint gets Kp = m omega^2,
+    Kd = 2 omega m and a torque noise std sigma_j such that in the decoupled model its angle's
+    stationary std is spread / (lever_j sqrt(n)) (equal shares of the point's variance).
+    Returns (kp, kd, sigma), each (n,).
+    """
+    m, c, lever = (np.asarray(v, dtype=float) for v in (m, c, lever))
+    kp, kd = m * omega**2, 2 * omega * m
+    share = spread / (lever * np.sqrt(len(m)))
+    sigma = np.array([share[j] / stationary_std(m[j], c[j], dt, kp[j], kd[j]) for j in range(len(m))])
+    return kp, kd, sigma
+
+
+def designed_controller(env, condition=0, omega=6.0, spread=0.01, point=0, min_lever=0.05):
+    """The start controller with gains and noise from ``design_start_gains`` for object point
+    ``point``; a joint that hardly moves that point (the wrist roll about the ring's axis) is
+    treated as if its lever were ``min_lever`` m, so that it explores a bounded angle."""
+    q0 = env.start_q(condition)
+    Jp, Jr = env.kin.jacobian(q0, env.scene.points[point])
+    lever = np.maximum(np.linalg.norm(Jp, axis=0), min_lever)
+    c = env.model.dof_damping[env.kin.dadr]
+    kp, kd, sigma = design_start_gains(np.diag(env.mass_matrix(q0)), c, lever, env.dt, omega, spread)
+    pd = pd_controller(env.T, env.dX, env.index["q"], env.index["qdot"], q0, kp=kp, kd=kd, variance=1.0)
+    return LinearGaussianController(pd.K, pd.k, np.broadcast_to(np.diag(sigma**2), pd.C.shape).copy())

@@ -87,7 +87,11 @@ def animate(env, X, every=4, view="closeup", width=240, height=180, interval=Non
     ax.axis("off")
     fig.subplots_adjust(0, 0, 1, 1)
     im = ax.imshow(imgs[0])
-    anim = FuncAnimation(fig, lambda i: (im.set_data(imgs[i]),), frames=len(imgs),
-                         interval=interval or 1000 * env.dt * every, blit=True)
+
+    def show(i):
+        im.set_data(imgs[i])
+        return (im,)
+
+    anim = FuncAnimation(fig, show, frames=len(imgs), interval=interval or 1000 * env.dt * every, blit=True)
     plt.close(fig)
     return anim
