@@ -17,3 +17,6 @@ parts:
       - file: 07_adaptive
       - file: 08_neural_networks
       - file: 09_gps
+  - caption: "Part II: the 7-DoF arm"
+    chapters:
+      - file: 10_arm
