@@ -299,3 +299,18 @@ def test_decoupled_joint_model_against_integration_and_monte_carlo():
     assert abs(S[:, 0].std() / std - 1) < 0.05
     with pytest.raises(ValueError, match="unstable"):
         recipe.stationary_std(m, c, dt, 2 * 10.0, 0.5 * 10.0)  # the 2D recipe's wrist gains
+
+
+def test_a_scene_can_add_world_bodies_and_a_success_condition():
+    """What later scenes build on: extra world-level bodies and a further success condition."""
+    import dataclasses
+    base = SCENES["ring"]()
+    extra = '<body name="loose" pos="0.3 -0.4 -0.38"><freejoint/><geom class="fixture" type="box" size="0.01 0.01 0.01"/></body>'
+    env = ArmEnv(dataclasses.replace(base, world=extra, check=lambda env, x: env.t is not None and env.t >= 3))
+    assert env.model.nbody == ArmEnv("ring").model.nbody + 1
+    env.reset(0, rng())
+    x = env.set_joint_state(env.target_q(0))
+    assert not env.success(x)  # points on target, but the extra condition (t >= 3) fails
+    for _ in range(3):
+        x = env.step(np.zeros(7))
+    assert env.success(x)

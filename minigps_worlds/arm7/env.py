@@ -75,7 +75,7 @@ class ArmEnv:
         self.substeps = validate.count("substeps", substeps, minimum=1)
         self.start_offset = validate.array("start_offset", start_offset, (3,))
         fixture = (f'<body name="fixture" mocap="true" pos="{targets[0, 0]:g} {targets[0, 1]:g} {TABLE_Z:g}">\n'
-                   f'{scene.fixture}</body>')
+                   f'{scene.fixture}</body>\n{scene.world}')
         self.model = compose(scene.held, fixture)
         self.model.opt.timestep = self.dt / self.substeps
         if self.model.opt.timestep > TIMESTEP * (1 + 1e-9):
@@ -267,9 +267,10 @@ class ArmEnv:
     def success(self, x=None):
         """The scene's test at state x (default: now): every point within ``tolerance`` of its real
         target and the object deep enough (lego: seated, its bottom within 1 mm of the lower
-        block's top; ring: at least 2 cm down the peg)."""
+        block's top; ring: at least 2 cm down the peg), and the scene's ``check`` if it has one."""
         close = np.all(np.linalg.norm(self.actual_point_error(x), axis=1) < self.tolerance)
-        return bool(close and self.depth(x) <= self.scene.depth_goal)
+        ok = close and self.depth(x) <= self.scene.depth_goal
+        return bool(ok and (self.scene.check is None or self.scene.check(self, x)))
 
     # ---- contact ---------------------------------------------------------------------------
 

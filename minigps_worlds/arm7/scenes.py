@@ -29,7 +29,10 @@ class Scene:
     is fully inserted; depth_point, depth_goal: success also needs point ``depth_point``'s height
     above the fixture frame (after undoing the perturbation) to be at most ``depth_goal`` m;
     corners: (k, 2) m, the fixture's corners that a perturbation may push (empty: pure
-    translation); tolerance: m, every point within it of its real target at the final step.
+    translation); tolerance: m, every point within it of its real target at the final step;
+    world: optional MJCF placed at the world level beside the fixture (e.g. a free body that
+    rests on the table); check: optional ``check(env, x) -> bool``, a further condition of the
+    success test (x: the state, or None for now).
     """
     name: str
     held: str
@@ -41,6 +44,8 @@ class Scene:
     corners: np.ndarray
     tolerance: float = 0.5 * CM
     description: str = ""
+    world: str = ""
+    check: object = None
 
     @property
     def n_points(self):

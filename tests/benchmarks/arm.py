@@ -3,7 +3,8 @@
 Per scene: the kinematic baseline's rollout (approach in free space, then insertion contact) and a
 start-controller rollout (free space), each the best of 3 runs, plus the model build (compile and
 IK) once. Targets: under 50 ms per rollout (under 150 ms for a scene that needs a smaller
-timestep). The machine is shared: compare figures from one run, not across runs.
+timestep). Times are CPU time of this process (what a rollout costs on an idle core); the wall
+time beside it grows with the load of a shared machine. The last line's maximum is CPU time.
 
 Run: python tests/benchmarks/arm.py     (last line: scenes=<n> rollout_ms_max=<ms>)
 """
@@ -18,12 +19,14 @@ from minigps_worlds.arm7 import SCENES, ArmEnv, KinematicBaseline, rollout, star
 
 
 def best_ms(f, repeats=3):
+    """(CPU ms, wall ms) of the fastest of ``repeats`` calls (by CPU time)."""
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         f()
-        times.append(time.perf_counter() - t0)
-    return 1e3 * min(times)
+        times.append((time.process_time() - c0, time.perf_counter() - t0))
+    cpu, wall = min(times)
+    return 1e3 * cpu, 1e3 * wall
 
 
 def main():
@@ -34,12 +37,13 @@ def main():
         build = 1e3 * (time.perf_counter() - t0)
         base = KinematicBaseline(env, 0)
         hold = start_controller(env, beta=0.05)
-        ms_base = best_ms(lambda: rollout(env, base, 0, np.random.default_rng(0)))
-        ms_free = best_ms(lambda: rollout(env, hold, 0, np.random.default_rng(0)))
+        cpu_base, wall_base = best_ms(lambda: rollout(env, base, 0, np.random.default_rng(0)))
+        cpu_free, wall_free = best_ms(lambda: rollout(env, hold, 0, np.random.default_rng(0)))
         steps = env.substeps * (env.T - 1)
-        worst = max(worst, ms_base, ms_free)
-        print(f"{name:>6}: baseline rollout {ms_base:6.1f} ms, start-controller rollout {ms_free:6.1f} ms "
-              f"({steps} MuJoCo steps of {env.model.opt.timestep * 1e3:.1f} ms; build {build:.0f} ms)")
+        worst = max(worst, cpu_base, cpu_free)
+        print(f"{name:>6}: baseline rollout {cpu_base:6.1f} ms CPU ({wall_base:6.1f} wall), start-controller rollout "
+              f"{cpu_free:6.1f} ms CPU ({wall_free:6.1f} wall); {steps} MuJoCo steps of "
+              f"{env.model.opt.timestep * 1e3:.1f} ms; build {build:.0f} ms")
     print(f"scenes={len(SCENES)} rollout_ms_max={worst:.1f}")
 
 
