@@ -157,17 +157,41 @@ def test_perturbation_is_hidden_from_the_state_and_follows_its_definition():
 
 # ---- contact ------------------------------------------------------------------------------
 
-def test_random_full_torques_stay_finite_and_never_pass_through():
+def test_safety_controller_band_is_the_pr2_rule():
+    """The motors apply the PR2 safety controller's torque: u clipped into
+    [k_v (-v_max - qdot), k_v (v_max - qdot)] (model.safety_actuators), checked at random states."""
+    import mujoco
+    from minigps_worlds.arm7.model import K_VELOCITY, VELOCITY_LIMIT
+    env, r = ArmEnv("ring"), rng(4)
+    env.reset(0, r)
+    for _ in range(20):
+        qd = r.uniform(-1.5, 1.5) * VELOCITY_LIMIT
+        u = r.uniform(-1, 1, 7) * env.torque_limit
+        env.set_joint_state(env.start_q(0), qd)
+        env.data.ctrl[:7] = u
+        mujoco.mj_forward(env.model, env.data)
+        band = np.clip(u, K_VELOCITY * (-VELOCITY_LIMIT - qd), K_VELOCITY * (VELOCITY_LIMIT - qd))
+        np.testing.assert_allclose(env.data.qfrc_actuator[env.kin.dadr], band, atol=1e-9)
+    # at rest the forearm roll gets at most k_v v_max = 3.6 N m of its 30 N m
+    env.set_joint_state(env.start_q(0))
+    env.data.ctrl[:7] = env.torque_limit
+    mujoco.mj_forward(env.model, env.data)
+    assert abs(env.data.qfrc_actuator[env.kin.dadr[4]] - 3.6) < 1e-9
+
+
+def test_random_full_torques_stay_finite_within_the_velocity_limits_and_sink_under_4mm():
     """Every joint at +-its torque limit, signs redrawn each step, a whole rollout, from the start
-    pose and from the inserted pose. MuJoCo's soft contact lets a fast impact overshoot by about
-    the speed times 5 ms: measured worst 13-18 mm when the object hits the table at 2-3 m/s. The
-    fixtures and the 2 cm table are thicker than that, so nothing passes through."""
+    pose and from the inserted pose, 3 seeds each. The safety controller keeps every joint within
+    ~15 % of its velocity limit (measured <= 1.15 x), so the object moves at <= 2 m/s (was 28 m/s
+    without it); soft contact at 2 ms steps (solref 4 ms) still sinks about 0.3 x speed x 4 ms at
+    such an impact: measured worst 2.7 mm over 20 rollouts per scene (was 13-18 mm). Asserted: < 4 mm."""
+    from minigps_worlds.arm7.model import VELOCITY_LIMIT
     for name in NAMES:
         env = ArmEnv(name)
         env.track_penetration = True
-        worst = 0.0
+        worst, fastest = 0.0, np.zeros(7)
         for start in ("start", "inserted"):
-            for seed in range(2):
+            for seed in range(3):
                 r = rng(seed)
                 x = env.reset(0, r)
                 if start == "inserted":
@@ -175,8 +199,11 @@ def test_random_full_torques_stay_finite_and_never_pass_through():
                 for _ in range(env.T - 1):
                     x = env.step(env.torque_limit * r.choice([-1.0, 1.0], 7))
                     assert np.all(np.isfinite(x))
+                    fastest = np.maximum(fastest, np.abs(x[env.index["qdot"]]))
                 worst = max(worst, env.penetration)
-        assert worst < 2.5 * CM, f"{name}: penetration {worst * 1e3:.1f} mm"
+        assert np.all(fastest < 1.25 * VELOCITY_LIMIT), f"{name}: speeds {fastest / VELOCITY_LIMIT}"
+        assert np.all(fastest[2:] > 0.5 * VELOCITY_LIMIT[2:])  # the light joints do reach their limits
+        assert worst < 4e-3, f"{name}: penetration {worst * 1e3:.2f} mm"
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -242,7 +269,13 @@ def test_inertia_scaled_start_controller_holds_and_explores_where_the_2d_gains_b
     assert excursion(start_controller(env, beta=1e-6), [0]).max() < 1e-4  # holds still
     e = excursion(start_controller(env, beta=0.02), [0, 1])
     assert np.all((e > 3e-3) & (e < 2 * CM))  # explores by ~1 cm
-    assert excursion(limit_scaled_controller(env, noise=0.0), [0]).min() > 10 * CM  # unstable
+    # the 2D gains are unstable: without the safety controller they threw the object 32-39 cm; with
+    # it the wrist oscillates at up to its velocity limit and the object shakes by centimetres
+    from minigps_worlds.arm7.model import VELOCITY_LIMIT
+    X = rollout(env, limit_scaled_controller(env, noise=0.0), 0, rng(0))["X"]
+    assert excursion(limit_scaled_controller(env, noise=0.0), [0]).min() > 1 * CM
+    wrist = X[env.T // 2:, env.index["qdot"]][:, 5]
+    assert np.abs(wrist).max() > 0.5 * VELOCITY_LIMIT[5] and np.sum(np.diff(np.sign(wrist)) != 0) > 10
 
 
 # ---- learning --------------------------------------------------------------------------------

@@ -3,8 +3,10 @@
 State x = [q (7), qdot (7), point velocities (3P), p - p* (3P), previous torque (7)], dX = 39 for
 three object points, 33 for two. p* are the object points when fully inserted into the *nominal*
 fixture; a perturbation moves the real fixture (a mocap body) at ``reset`` and never shows in x.
-Torques (N m, clipped to the PR2's limits) are held for dt = 0.05 s (20 Hz), simulated in 25
-MuJoCo steps of 2 ms (implicitfast, elliptic cones, impratio 10, contact margin 0, solref 0.004 s:
+Torques (N m, clipped to the PR2's limits) are held for dt = 0.05 s (20 Hz) and pass the PR2's
+safety controller at every physics step (the joint torque is clipped into a band around the
+velocity limits, model.safety_actuators: the arm moves no faster than the real one; the state
+holds the commanded u), simulated in 25 MuJoCo steps of 2 ms (implicitfast, elliptic cones, impratio 10, contact margin 0, solref 0.004 s:
 the contact model is fixed here, before any controller is tuned, because a controller learned at
 one contact stiffness fails at another).
 """
@@ -183,11 +185,12 @@ class ArmEnv:
         return self.state()
 
     def step(self, u):
-        """Apply torque u: (7,) N m (clipped to ``torque_limit``) for dt; returns x (dX,)."""
+        """Apply torque u: (7,) N m (clipped to ``torque_limit``, then by the safety controller at every
+        2 ms step to [k_v (-v_max - qdot), k_v (v_max - qdot)]) for dt; returns x (dX,)."""
         if self.t is None:
             raise RuntimeError("call reset(condition, rng) before step(u)")
         u = np.clip(validate.array("u", u, (7,)), -self.torque_limit, self.torque_limit)
-        self.data.qfrc_applied[self._dadr] = u
+        self.data.ctrl[:7] = u  # the motors in the joints' order; MuJoCo applies the safety band (model.py)
         if self.track_penetration:
             for _ in range(self.substeps):
                 mujoco.mj_step(self.model, self.data)

@@ -19,6 +19,12 @@ import mujoco
 JOINTS = ("shoulder_pan", "shoulder_lift", "upper_arm_roll", "elbow_flex", "forearm_roll", "wrist_flex",
           "wrist_roll")
 TORQUE_LIMIT = np.array([30.0, 30.0, 30.0, 30.0, 30.0, 10.0, 10.0])  # N m (the PR2's effort limits)
+# The PR2's safety controller (pr2_description's URDF: ``<limit velocity=...>`` = 0.6 x the "alpha
+# tested" speeds 3.48, 3.47, 5.45, 5.5, 6, 5.13, 6 rad/s, and ``<safety_controller k_velocity=...>``;
+# pr2_mechanism_model's JointState::enforceLimits applies it at 1 kHz): a joint's torque is clipped
+# into [k_v (-v_max - qdot), k_v (v_max - qdot)], so it is driven no faster than about v_max.
+VELOCITY_LIMIT = 0.6 * np.array([3.48, 3.47, 5.45, 5.5, 6.0, 5.13, 6.0])  # rad/s
+K_VELOCITY = np.array([10.0, 10.0, 2.0, 3.0, 1.0, 4.0, 2.0])  # N m s/rad
 TABLE_Z = -0.40  # m, height of the table top in the shoulder-pan frame
 TIMESTEP = 0.002  # s, physics step (25 per 20 Hz control step)
 
@@ -28,9 +34,28 @@ def arm_xml():
     return resources.files(__package__).joinpath("assets", "arm.xml").read_text()
 
 
+def safety_actuators():
+    """MJCF of the joints' motors with the PR2's safety controller (14 actuators, ctrl[:7] = u N m).
+
+    Per joint, motor j applies u + k_v qdot clipped to +-k_v v_max (MuJoCo's forcerange) and
+    damper j applies -k_v qdot, so the joint gets clip(u, k_v (-v_max - qdot), k_v (v_max - qdot)):
+    u itself inside the band, which is the PR2 rule (it also caps the band at +-effort, which only
+    matters beyond v_max + effort / k_v, 5 rad/s or more). MuJoCo evaluates it at every 2 ms step.
+    The safety controller's soft position limits are left out (the joints' ranges are MuJoCo limits).
+    """
+    motors, dampers = [], []
+    for n, v, k in zip(JOINTS, VELOCITY_LIMIT, K_VELOCITY):
+        motors.append(f'<general name="{n}" joint="{n}" gainprm="1" biastype="affine" biasprm="0 0 {k:g}" '
+                      f'forcerange="{-k * v:.6g} {k * v:.6g}"/>')
+        dampers.append(f'<general name="{n}_band" joint="{n}" gainprm="0" biastype="affine" biasprm="0 0 {-k:g}"/>')
+    return "<actuator>\n" + "\n".join(motors + dampers) + "\n</actuator>\n"
+
+
 def compose(held="", fixture=""):
-    """An MjModel of the arm holding ``held`` (geoms in the tool frame) with ``fixture`` in the world."""
+    """An MjModel of the arm holding ``held`` (geoms in the tool frame) with ``fixture`` in the world,
+    driven by ``safety_actuators``."""
     xml = arm_xml().replace("<!--HELD-->", held).replace("<!--FIXTURE-->", fixture)
+    xml = xml.replace("</mujoco>", safety_actuators() + "</mujoco>")
     return mujoco.MjModel.from_xml_string(xml)
 
 
