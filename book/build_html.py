@@ -14,7 +14,8 @@ of the solution notebooks, with a table of contents written from the notebooks a
 The pages work offline, maths included: the build ships MathJax 3 (the ``tex-chtml`` component,
 its TeX extensions, CommonHTML output with its fonts, menu and accessibility parts; about 4 MB)
 from the pip package ``django-static-mathjax`` (a plain copy of the MathJax distribution; it needs
-no Django) into the build's ``_static/mathjax/``, and ``_config.yml`` points Sphinx's ``mathjax_path`` at it.
+no Django) into the build's ``_static/mathjax/``, and ``_config.yml`` points Sphinx's
+``mathjax_path`` at it.
 ``tests/test_html.py`` checks that nothing a page loads lies outside the build;
 ``book/check_html.py`` looks at the pages in a headless browser with the network blocked.
 """

@@ -2,7 +2,7 @@
 
     python book/grading.py mark               # write the points of book/points.yml into solutions/
     python book/grading.py mark --check       # exit 1, saying what, if a notebook is not marked
-    python book/grading.py course DIR [NN..]  # make/update an nbgrader course folder from solutions/
+    python book/grading.py course DIR [NN..]  # make/update an nbgrader course from solutions/
     python book/grading.py scores DIR         # every student's points per exercise, after autograde
 
 book/INSTRUCTORS.md is the step-by-step workflow. What this module decides:

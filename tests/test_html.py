@@ -133,7 +133,8 @@ def test_the_checker_finds_what_lies_outside(tmp_path):
         '</a></body></html>')
     found = outside_loads(tmp_path)
     assert found == [
-        "page.html: <script> not a local file: https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js",
+        "page.html: <script> not a local file: "
+        "https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js",
         "css/a.css: missing: ../fonts/gone.woff2",
         "css/b.css: not a local file: https://example.org/x.png",
         "page.html: <link> not a local file: //example.org/favicon.ico",
@@ -174,7 +175,8 @@ def small_book(tmp_path_factory):
 
 
 def test_small_book_loads_nothing_from_outside(small_book):
-    assert {"intro.html", "notation.html", "01_maths.html"} <= {p.name for p in small_book.iterdir()}
+    pages = {p.name for p in small_book.iterdir()}
+    assert {"intro.html", "notation.html", "01_maths.html"} <= pages
     assert outside_loads(small_book) == []
 
 
@@ -191,7 +193,8 @@ def test_maths_pages_load_the_shipped_mathjax(small_book):
     paragraph = text[text.index("A display inside a paragraph"):]
     paragraph = paragraph[:paragraph.index("</p>")]
     assert "$" not in paragraph
-    assert re.search(r'<div class="math notranslate nohighlight">\s*\\\[p\(\\mathbf\{u\}_t', paragraph)
+    display = r'<div class="math notranslate nohighlight">\s*\\\[p\(\\mathbf\{u\}_t'
+    assert re.search(display, paragraph)
     assert '<span class="math notranslate nohighlight">\\(\\mathbf{k}_t\\)</span>' in paragraph
     shipped = small_book / "_static" / "mathjax"
     # MathJax builds its font URLs from its own location: the CommonHTML fonts must be there,
