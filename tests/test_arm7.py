@@ -283,13 +283,14 @@ def test_inertia_scaled_start_controller_holds_and_explores_where_the_2d_gains_b
 def one_training_iteration(env, rng):
     """One iteration of minigps.trajopt.train on the arm: the one place this test calls it."""
     from minigps import cost as costs
-    from minigps.trajopt import train
+    from minigps.trajopt import Settings, train
 
     weights = np.ones(env.T)
     weights[-1] = 10.0
     cost = costs.manipulation_cost(env, weights=weights, velocity_weight=1e-3,
                                    torque_weight=1e-2 / env.torque_limit**2)
-    return train(env, cost, [start_controller(env, 0, beta=0.05)], 1, rng, epsilon=10.0, n_samples=5)
+    result = train(env, cost, [start_controller(env, 0, beta=0.05)], Settings(iterations=1, epsilon=10.0, n_samples=5), rng)
+    return result.controllers, result.history
 
 
 def test_one_trajopt_iteration_runs_on_the_arm():
@@ -297,9 +298,9 @@ def test_one_trajopt_iteration_runs_on_the_arm():
     (ctl,), history = one_training_iteration(env, rng(0))
     assert ctl.K.shape == (env.T, 7, env.dX) and np.all(np.isfinite(ctl.K)) and np.all(np.isfinite(ctl.k))
     row = history.rows[0]
-    assert row["samples"] == 5 and np.isfinite(row["predicted_cost"]) and row["kl"] > 0
+    assert row.samples == 5 and np.isfinite(row.predicted_cost) and row.kl > 0
     # final_distance is |p - p*| over all points stacked: each of the 3 points stays ~9 cm away
-    assert 8 * CM < row["final_distance"] / np.sqrt(env.n_points) < 12 * CM
+    assert 8 * CM < row.final_distance / np.sqrt(env.n_points) < 12 * CM
 
 
 # ---- pictures -------------------------------------------------------------------------------

@@ -1,5 +1,9 @@
-"""minigps stays small enough to read in an afternoon: at most 1,500 lines of code (docstrings,
-comments and blank lines not counted)."""
+"""minigps stays small enough to read in an afternoon: at most 1,650 lines of code (docstrings,
+comments and blank lines not counted).
+
+The cap was 1,500 for Part I's algorithm; issue 8 (every public function checks its input and names
+the bad argument, one interface for both loops) took the library to ~1,550, and Part II's cost terms
+(waypoint, wrist spin) add a few dozen more. Raise it again only with a reason written here."""
 import ast
 import pathlib
 
@@ -18,10 +22,10 @@ def code_lines(path):
                if line.strip() and not line.strip().startswith("#") and i not in doc)
 
 
-def test_library_is_at_most_1500_lines_of_code():
+def test_library_is_at_most_1650_lines_of_code():
     counts = {p.name: code_lines(p) for p in sorted(PKG.glob("*.py"))}
     print(counts, "total", sum(counts.values()))
-    assert sum(counts.values()) <= 1500
+    assert sum(counts.values()) <= 1650
 
 
 def test_the_counter_ignores_docstrings_and_comments(tmp_path):

@@ -1,12 +1,15 @@
 """Shared by the chapter 09 studies: one GPS run on the 2D peg region and its test (public APIs only).
 
 To adapt when ``minigps.gps`` changes: ``train_and_test`` is the only place that calls it
-(``gps.train``, ``gps.NetworkPolicy``, ``state.policy``, ``state.Sigma_pi``, ``state.history``).
+(``gps.train``, ``gps.NetworkPolicy``, ``result.policy``: a ``gps.GaussianPolicy``, ``result.history``).
 """
 import numpy as np
 
+from dataclasses import replace
+
 from minigps import gps, mlp
 from minigps_worlds import PegInSlot, rollout, start_controller, successes, task_cost
+from minigps_worlds.learning import RECIPE
 
 CM = 0.01
 CENTRE = np.array([0.40, -0.20])
@@ -15,19 +18,18 @@ TRAIN_T = [CENTRE + HALF * s for s in ([-1, -1], [1, -1], [-1, 1], [1, 1])]
 TEST_T = [CENTRE + HALF * s for s in ([0, 0], [0.5, 0.5], [-0.5, 0.5], [0.5, -0.5], [-0.5, -0.5])]
 TRAIN, TEST = list(range(4)), list(range(4, 9))
 ITERATIONS = 10
-SETTINGS = dict(epsilon=5.0, n_samples=3, adaptive_samples=False, inner=2, alpha=1.0, lam0=0.01)
+SETTINGS = dict(iterations=ITERATIONS, inner=2, alpha=1.0, lam0=0.01)  # changes to the 2D RECIPE
 TRIALS = range(5)
 
 
-class PolicyController:
-    """pi_theta(u|x) = N(mu_theta(x), Sigma_pi), or its mean action (mean=True)."""
+class MeanAction:
+    """The policy's mean action mu_theta(x), as a controller (for the mean-action trials)."""
 
-    def __init__(self, policy, Sigma_pi, mean=False):
-        self.policy, self.L, self.mean = policy, np.linalg.cholesky(Sigma_pi), mean
+    def __init__(self, policy):
+        self.policy = policy
 
     def act(self, t, x, rng):
-        u = self.policy(x[None])[0]
-        return u if self.mean else u + self.L @ rng.standard_normal(len(u))
+        return self.policy(x[None])[0]
 
 
 def train_and_test(seed, n_synthetic=50, iterations=ITERATIONS, **overrides):
@@ -36,11 +38,10 @@ def train_and_test(seed, n_synthetic=50, iterations=ITERATIONS, **overrides):
     rng = np.random.default_rng(seed)
     init = [start_controller(env, c) for c in TRAIN]
     policy = gps.NetworkPolicy(mlp.init(env.dX, env.dU, rng), iterations=1500)
-    state, _ = gps.train(env, task_cost(env), init, policy, iterations, rng, conditions=TRAIN,
-                         n_synthetic=n_synthetic, **{**SETTINGS, **overrides})
-    stochastic = PolicyController(state.policy, state.Sigma_pi)
-    mean = PolicyController(state.policy, state.Sigma_pi, mean=True)
-    kl = np.asarray(state.history.column("policy_kl")).reshape(iterations, len(TRAIN))
+    settings = replace(RECIPE, **{**SETTINGS, "iterations": iterations, "n_synthetic": n_synthetic, **overrides})
+    result = gps.train(env, task_cost(env), init, policy, settings, rng, conditions=TRAIN)
+    stochastic, mean = result.policy, MeanAction(result.policy)
+    kl = np.asarray(result.history.column("policy_kl")).reshape(iterations, len(TRAIN))
     test = [int(successes(env, stochastic, c, TRIALS)) for c in TEST]
     train = [int(successes(env, stochastic, c, TRIALS)) for c in TRAIN]
     final = [float(np.linalg.norm(rollout(env, stochastic, c, np.random.default_rng(s), frames=False)["X"][-1, env.index["point_err"]]))

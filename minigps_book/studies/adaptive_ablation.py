@@ -40,9 +40,9 @@ def run(spec):
     env = TASKS[spec["task"]]()
     found, used = [], [0]
 
-    def callback(iteration, controllers, history):
-        used[0] = int(history.samples_used()[-1])
-        if used[0] <= BUDGET and successes(env, controllers[0], 0, TEST_SEEDS) == 5:
+    def callback(iteration, result):
+        used[0] = int(result.history.samples_used()[-1])
+        if used[0] <= BUDGET and successes(env, result.controllers[0], 0, TEST_SEEDS) == 5:
             found.append(used[0])
         return bool(found) or used[0] >= BUDGET
 

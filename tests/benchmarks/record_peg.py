@@ -22,7 +22,7 @@ from minigps_worlds import PegInSlot, learn, rollout  # noqa: E402
 def main():
     env = PegInSlot()
     kept = []
-    learn(env, np.random.default_rng(0), iterations=8, n_samples=3, callback=lambda it, c, h: kept.append(c[0]))
+    learn(env, np.random.default_rng(0), iterations=8, n_samples=3, callback=lambda it, result: kept.append(result.controllers[0]))
     rng = np.random.default_rng(1)
     runs, contact = [], []
 
