@@ -30,3 +30,5 @@
 09_gps:
   policy_step: 4
   policy_kl: 3
+10_arm:
+  design_start_gains: 4

@@ -103,7 +103,9 @@ def test_source_hash_covers_the_library():
     files = {p.relative_to(REPO).parts[0] for p in studies.source_files(studies.load("adaptive_ablation"))}
     assert files == {"minigps", "minigps_worlds", "minigps_book"}
     names = {p.name for p in studies.source_files(studies.load("gps_knobs"))}
-    assert {"gps.py", "_gps2d.py", "gps_knobs.py", "learning.py"} <= names
+    assert {"gps.py", "_gps2d.py", "gps_knobs.py", "learning.py", "planar.py"} <= names
+    # a 2D study's hash does not cover the MuJoCo arm: work on the arm leaves it current
+    assert not any("arm7" in p.parts for p in studies.source_files(studies.load("gps_knobs")))
 
 
 def test_study_cells_are_inserted_once_and_updated_in_place():

@@ -29,6 +29,10 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent.parent
 RESULTS = REPO / "results"
 SOURCE_DIRS = ("minigps", "minigps_worlds")
+# What a study of the 2D worlds runs: the algorithm and the pymunk worlds, not the MuJoCo arm, so
+# that work on the arm does not make the 2D studies stale. A study names its sources in SOURCES.
+SOURCES_2D = ("minigps", "minigps_worlds/__init__.py", "minigps_worlds/arm.py", "minigps_worlds/control.py",
+              "minigps_worlds/draw.py", "minigps_worlds/learning.py", "minigps_worlds/planar.py")
 
 __all__ = ["Stored", "assert_within", "live", "load", "names", "run_study", "source_hash", "stored"]
 
@@ -58,12 +62,16 @@ def load(name_or_path):
 
 
 def source_files(study):
-    """The files whose content the stored hash covers: minigps/, minigps_worlds/, and the study's
-    own file (for a study of this package, every module of the package, shared helpers too)."""
+    """The files whose content the stored hash covers: the study's ``SOURCES`` (files or folders of
+    the repository; default minigps/ and minigps_worlds/), and the study's own file (for a study of
+    this package, every module of the package, shared helpers too)."""
     files = []
-    for folder in SOURCE_DIRS:
-        files += sorted(p for p in (REPO / folder).rglob("*")
-                        if p.is_file() and "__pycache__" not in p.parts and p.suffix != ".pyc")
+    for entry in getattr(study, "SOURCES", SOURCE_DIRS):
+        path = REPO / entry
+        if not path.exists():
+            raise FileNotFoundError(f"study {study.__name__}: SOURCES names {entry}, which does not exist")
+        files += [path] if path.is_file() else sorted(
+            p for p in path.rglob("*") if p.is_file() and "__pycache__" not in p.parts and p.suffix != ".pyc")
     own = Path(study.__file__).resolve()
     package = Path(__file__).resolve().parent
     if own.parent == package:  # a study of this package: the package's modules (helpers too)

@@ -12,6 +12,7 @@ To adapt: CONFIGS are keyword arguments of ``minigps_worlds.learn`` (and so of
 import numpy as np
 
 from minigps_worlds import PegInSlot, RingOnPost, learn, successes
+from minigps_book.studies import SOURCES_2D as SOURCES  # what the hash covers
 
 DESCRIPTION = "samples to success (5/5 test rollouts) for fixed and adaptive epsilon and N"
 CHAPTER = "07_adaptive"

@@ -6,6 +6,7 @@ To adapt: VARIANTS are keyword arguments of ``minigps.gps.train`` that replace c
 SETTINGS (``_gps2d.SETTINGS``).
 """
 from minigps_book.studies._gps2d import train_and_test
+from minigps_book.studies import SOURCES_2D as SOURCES  # what the hash covers
 
 DESCRIPTION = "GPS variants: inner alternations, dual step size alpha, initial multiplier lam0"
 CHAPTER = "09_gps"

@@ -6,6 +6,7 @@ policy tested 5 times at each of the 5 test and 4 training positions, the mean a
 position. Full: seeds 0-5 x n_synthetic in {50, 0}; reduced: seed 0 with and without.
 """
 from minigps_book.studies._gps2d import train_and_test
+from minigps_book.studies import SOURCES_2D as SOURCES  # what the hash covers
 
 DESCRIPTION = "GPS on the 2D peg region with 50 synthetic states per step or real states only"
 CHAPTER = "09_gps"

@@ -10,6 +10,7 @@ default).
 import numpy as np
 
 from minigps_worlds import CM, PegInSlot, RingOnPost, learn, successes
+from minigps_book.studies import SOURCES_2D as SOURCES  # what the hash covers
 
 DESCRIPTION = "Table I in 2D: successes (of 5) per test radius, by training perturbation"
 CHAPTER = "06_trajopt"
