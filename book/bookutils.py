@@ -5,7 +5,11 @@ Used by ``make_chapters.py``, ``execute.py``, ``build_html.py`` and ``tests/test
 Needs ``nbformat`` (part of the ``book`` extra).
 """
 import copy
+import hashlib
+import json
+import os
 import re
+import time
 from pathlib import Path
 
 import nbformat
@@ -26,6 +30,11 @@ PARTS = [
     ("Part II: the 7-DoF arm", range(10, 100)),
 ]
 FRONT_MATTER = ["notation"]
+
+# The first line of every check cell (the same text as minigps_book.CHECK_LABEL, test-enforced).
+CHECK_LABEL = ("# CHECK: the output stored below is what a correct solution prints; "
+               "run this cell to check yours.")
+CHECK_CALL = re.compile(r"^[ \t]*check\(", re.MULTILINE)
 
 RAISES_MARKERS = ("NBVAL_RAISES_EXCEPTION",)
 RAISES_TAGS = ("raises-exception", "nbval-raises-exception")
@@ -51,7 +60,16 @@ def dumps(nb):
 
 
 def write(nb, path):
-    Path(path).write_text(dumps(nb), encoding="utf-8")
+    write_text(path, dumps(nb))
+
+
+def write_text(path, text):
+    """Write ``text`` to ``path`` through a temporary file in the same folder, so that a crash or a
+    full disk never leaves half a notebook behind."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
 
 
 class SolutionMarkerError(ValueError):
@@ -100,7 +118,10 @@ def strip_solutions(source):
 
 def make_chapter(solution_nb):
     """The student version of a solution notebook: a deep copy whose code cells have their
-    solution regions replaced by stubs. Everything else (outputs, metadata, ids) is kept."""
+    solution regions replaced by stubs. Everything else (outputs, notebook and cell metadata such
+    as nbgrader's, ids) is kept, and the notebook's metadata gets ``minigps.sources_sha256``, the
+    hash of the generated sources (see :func:`sources_hash`), so that a later run can tell a
+    chapter it generated from one somebody edited."""
     nb = copy.deepcopy(solution_nb)
     for index, cell in enumerate(nb.cells):
         if cell.cell_type != "code":
@@ -109,7 +130,76 @@ def make_chapter(solution_nb):
             cell.source, _ = strip_solutions(cell.source)
         except SolutionMarkerError as exc:
             raise SolutionMarkerError(f"cell {index + 1}: {exc}") from None
+    stamp(nb)
     return nb
+
+
+# ---------------------------------------------------------------------------------------------
+# "changed since generated": what counts as somebody's work
+
+STAMP_KEY = "minigps"
+
+
+def sources_hash(nb):
+    """SHA-256 of what a person writes in a notebook: the kind and source of every cell, in order.
+
+    Outputs, execution counts, cell ids and metadata (all of which Jupyter changes on a run or a
+    save) do not enter it; an edited, added, deleted or moved cell does."""
+    cells = [[cell.get("cell_type"), cell.get("source", "")] for cell in nb.get("cells", [])]
+    text = json.dumps(cells, ensure_ascii=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def stamp(nb):
+    """Record ``sources_hash(nb)`` in the notebook's metadata (``minigps.sources_sha256``)."""
+    nb.metadata[STAMP_KEY] = {"sources_sha256": sources_hash(nb)}
+    return nb
+
+
+def stored_hash(nb):
+    """The hash :func:`stamp` stored, or None."""
+    entry = nb.get("metadata", {}).get(STAMP_KEY, {})
+    return entry.get("sources_sha256") if isinstance(entry, dict) else None
+
+
+def edited_since_generated(path, new_nb=None):
+    """Whether the notebook at ``path`` holds somebody's work that writing over it would lose.
+
+    False if the file is missing, unreadable as nothing else, or its sources are those it was
+    generated with (the stored hash) or those ``new_nb`` (what would be written now) has. A
+    notebook without a stored hash counts as edited unless its sources equal ``new_nb``'s."""
+    path = Path(path)
+    if not path.exists():
+        return False
+    try:
+        old = read(path)
+    except Exception:  # noqa: BLE001 - unreadable JSON is somebody's (broken) work too
+        return True
+    now = sources_hash(old)
+    if now == stored_hash(old):
+        return False
+    return new_nb is None or now != sources_hash(new_nb)
+
+
+def backup_path(path, when=None):
+    """Where a forced write keeps the old file: next to it, ``NN_name.backup-YYYYmmdd-HHMMSS.ipynb``
+    (a name the book's scripts do not pick up as a notebook). Never an existing file."""
+    path = Path(path)
+    when = time.strftime("%Y%m%d-%H%M%S", time.localtime(when))
+    candidate = path.with_name(f"{path.stem}.backup-{when}{path.suffix}")
+    n = 1
+    while candidate.exists():
+        n += 1
+        candidate = path.with_name(f"{path.stem}.backup-{when}-{n}{path.suffix}")
+    return candidate
+
+
+def keep_backup(path):
+    """Copy ``path`` to :func:`backup_path` and return the copy's path."""
+    path = Path(path)
+    target = backup_path(path)
+    target.write_bytes(path.read_bytes())
+    return target
 
 
 def chapter_path(solution_path, chapters=CHAPTERS):
@@ -141,6 +231,11 @@ def toc_text(names):
     return "\n".join(lines) + "\n"
 
 
+def is_check_cell(cell):
+    """A code cell that calls minigps_book's ``check(...)`` (at the start of a line)."""
+    return cell.get("cell_type") == "code" and bool(CHECK_CALL.search(cell.get("source", "")))
+
+
 def _cell_marked_raises(cell):
     tags = cell.get("metadata", {}).get("tags", [])
     if any(t in tags for t in RAISES_TAGS):
@@ -166,7 +261,8 @@ def _output_texts(output):
 def hygiene_problems(nb, role):
     """Ways ``nb`` breaks the book's notebook rules; ``role`` is "solution" or "chapter".
 
-    Both: python3 kernelspec, a markdown ``# Title`` first cell, no empty code cells, no SVG
+    Both: python3 kernelspec, a markdown ``# Title`` first cell, no empty code cells, every check
+    cell starting with ``CHECK_LABEL``, no SVG
     outputs, no stderr output, no memory addresses in outputs. Solutions also: code cells executed
     in order 1..N, no error outputs except in cells marked to raise, at least one solution region,
     every region inside a function (indented), so that the chapter still runs top to bottom.
@@ -188,6 +284,9 @@ def hygiene_problems(nb, role):
         where = f"cell {number}"
         if not cell.source.strip():
             problems.append(f"{where}: empty code cell (delete it)")
+        if is_check_cell(cell) and cell.source.split("\n", 1)[0] != CHECK_LABEL:
+            problems.append(f"{where}: a check cell must start with the line {CHECK_LABEL!r} "
+                            "(run book/label_checks.py)")
         for output in cell.get("outputs", []):
             kind = output.get("output_type")
             if "image/svg+xml" in output.get("data", {}):
