@@ -143,6 +143,37 @@ class QuadraticPenalty:
         return 0.5 * np.sum(W * E**2, -1), W * E, W[..., :, None] * np.eye(E.shape[-1])
 
 
+def waypoint(idx, positions, step, T, weight=1.0, w=1.0, v=1.0, alpha=1e-5):
+    """The user's waypoint (Section VII, the shoe tree): a PointDistance paid at one time step only.
+
+    l_t = weight r(||x_t[idx] - positions||^2) at t = step, 0 at every other t: the object points
+    (block idx, p - p*, size dP) pulled to given positions. positions: (dP,) m, the waypoint's
+    points relative to their targets p* (world positions minus p*); step: int in [0, T).
+    """
+    step = validate.count("step", step)
+    if step >= validate.count("T", T, 1):
+        raise ValueError(f"step must be in [0, T = {T}), got {step}")
+    weights = np.zeros(T)
+    weights[step] = validate.positive("weight", weight)
+    return PointDistance(idx, validate.array("positions", positions, ndim=1), weights, w, v, alpha)
+
+
+def wrist_spin(qdot_idx, rate, weight=1.0, joint=6):
+    """The bottle cap's spin term (Section VII): l_t = 1/2 weight_t (qdot_t[joint] - rate_t)^2.
+
+    qdot_idx: slice of the joint velocities in x (``env.index["qdot"]``); joint: which of them
+    (6, the wrist roll); rate: rad/s, () or (T,) per step (negative turns a right-hand thread
+    down); weight >= 0: () or (T,) (zero outside the steps where the wrist should spin).
+    """
+    if not isinstance(qdot_idx, slice) or qdot_idx.stop is None:
+        raise ValueError(f"qdot_idx must be a slice with a stop (env.index['qdot']), got {qdot_idx!r}")
+    cols, j = range(qdot_idx.stop)[qdot_idx], validate.count("joint", joint)
+    if j >= len(cols):
+        raise ValueError(f"joint must be in [0, {len(cols)}), got {j}")
+    weight, rate = (validate.array(n, a) for n, a in (("weight", weight), ("rate", rate)))
+    return QuadraticPenalty(cols[j], *(a[:, None] if a.ndim == 1 else a for a in (weight, rate)))
+
+
 def _nonnegative(name, value):
     a = validate.array(name, value)
     if np.any(a < 0):

@@ -26,6 +26,8 @@ def cases(alpha):
         "velocity": [mc.QuadraticPenalty(QDOT, weight=[0.1, 0.2, 0.3])],
         "torque": [mc.QuadraticPenalty(slice(None), weight=0.05, on="u")],
         "spin": [mc.QuadraticPenalty(4, weight=np.linspace(1, 2, T)[:, None], target=np.full((T, 1), 2.0))],
+        "waypoint": [mc.waypoint(POINT, TARGETS[2], 2, T, weight=3.0, w=0.5, alpha=alpha)],
+        "wrist_spin": [mc.wrist_spin(slice(2, 5), np.linspace(-1.0, -2.0, T), weight=[0.0, 1.0, 2.0, 1.0], joint=2)],
     }
     terms["sum"] = [t for ts in terms.values() for t in ts]
     return {name: mc.Cost(ts, T, dX, dU) for name, ts in terms.items()}
@@ -139,6 +141,21 @@ def test_manipulation_cost_terms():
     np.testing.assert_allclose(cost(x, u), np.full(T, expected), rtol=1e-12)
 
 
+def test_waypoint_and_wrist_spin_terms():
+    """The waypoint pays r(d) at its one step and nothing elsewhere; the spin term is the wrist's
+    squared velocity error (closed forms)."""
+    x, u = np.zeros((T, dX)), np.zeros((T, dU))
+    x[:, POINT] = [0.3, 0.4, 0.0]
+    way = mc.Cost([mc.waypoint(POINT, [0.0, 0.4, 0.0], 1, T, weight=2.0, v=0.5)], T, dX, dU)
+    np.testing.assert_allclose(way(x, u), [0.0, 2.0 * (0.09 + 0.5 * np.log(0.09 + 1e-5)), 0.0, 0.0], rtol=1e-12)
+    x[:, 4] = [0.0, -1.0, -3.0, 5.0]
+    spin = mc.Cost([mc.wrist_spin(ENV.index["qdot"], -2.0, weight=[1.0, 1.0, 2.0, 0.0], joint=2)], T, dX, dU)
+    np.testing.assert_allclose(spin(x, u), [2.0, 0.5, 1.0, 0.0], rtol=1e-12)
+    l, l_x, _, l_xx, _, _ = spin.derivatives(x, u)
+    np.testing.assert_allclose(l_x[:, 4], [2.0, 1.0, -2.0, 0.0])
+    np.testing.assert_allclose(l_xx[:, 4, 4], [1.0, 1.0, 2.0, 0.0])
+
+
 def test_penalty_and_funnel_shape():
     for alpha in [1e-5, 1e-3]:
         r, r1, r2 = mc.penalty(0.0, w=1.0, v=2.0, alpha=alpha)
@@ -176,6 +193,13 @@ def test_penalty_and_funnel_shape():
     (lambda: mc.PointDistance(POINT, target=[np.inf, 0, 0]), "target"),
     (lambda: mc.QuadraticPenalty(QDOT, weight=-1.0), "weight"),
     (lambda: mc.QuadraticPenalty(QDOT, on="z"), "on"),
+    (lambda: mc.waypoint(POINT, [0.0, 0.0, 0.0], T, T), "step"),
+    (lambda: mc.waypoint(POINT, [0.0, 0.0, 0.0], 1, T, weight=-1.0), "weight"),
+    (lambda: mc.waypoint(POINT, [[0.0, 0.0, 0.0]], 1, T), "positions"),
+    (lambda: mc.wrist_spin(QDOT, 1.0), "qdot_idx"),
+    (lambda: mc.wrist_spin(slice(2, 5), 1.0, joint=3), "joint"),
+    (lambda: mc.wrist_spin(slice(2, 5), 1.0, weight=-1.0, joint=2), "weight"),
+    (lambda: mc.Cost([mc.wrist_spin(slice(2, 5), np.ones(T + 1), joint=2)], T, dX, dU), "target"),
     (lambda: mc.Cost([mc.PointDistance(slice(9, 12))], T, dX, dU), "terms[0].idx"),
     (lambda: mc.Cost([mc.PointDistance([0, 20])], T, dX, dU), "terms[0].idx"),
     (lambda: mc.Cost([mc.QuadraticPenalty(QDOT), mc.QuadraticPenalty([0, 0], on="u")], T, dX, dU), "terms[1].idx"),
