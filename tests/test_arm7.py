@@ -3,11 +3,11 @@ baseline, success tests, the start controller, and one learning iteration on it.
 import numpy as np
 import pytest
 
-from minigps_worlds.arm7 import (CM, SCENES, ArmEnv, KinematicBaseline, kinematic_baseline, limit_scaled_controller,
+from minigps_worlds.arm7 import (CM, ArmEnv, KinematicBaseline, kinematic_baseline, limit_scaled_controller,
                                  rollout, start_controller)
 from minigps_worlds.arm7 import render
 
-NAMES = sorted(SCENES)
+NAMES = ["lego", "ring"]  # the Table I scenes (tests/test_arm7_tasks.py: the others)
 
 
 def rng(seed=0):
@@ -116,7 +116,7 @@ def test_torques_are_clipped_and_reported_as_prev_u(env):
     with pytest.raises(ValueError, match="perturbation"):
         ArmEnv("ring", perturbation=-1.0)
     with pytest.raises(ValueError, match="scene"):
-        ArmEnv("shoe")
+        ArmEnv("sofa")
 
 
 # ---- determinism and perturbations ----------------------------------------------------------

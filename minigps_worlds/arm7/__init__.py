@@ -2,8 +2,10 @@
 paper's Section VII tasks (Table I: the lego block and the ring), through the environment
 protocol of DESIGN.md so that ``minigps.trajopt.train`` and ``minigps.gps.train`` run on it.
 
-- ``ArmEnv(scene="lego"|"ring", ...)``: the environment (dX = 39 for lego, 33 for the ring).
+- ``ArmEnv(scene="lego"|"ring"|..., ...)``: the environment (dX = 39 for three points, 33 for two).
 - ``scenes``: ``Scene``, ``lego()``, ``ring()``, ``SCENES`` (name -> builder).
+- ``tasks``: the paper's other five tasks, registered in ``SCENES``: ``lego_free``, ``lego_held``,
+  ``airplane``, ``shoe``, ``bottle``, ``bottle2``; ``ScriptedPath`` (a given tool path tracked).
 - ``KinematicBaseline``, ``kinematic_baseline``, ``rollout``, ``successes``: Table I's baseline.
 - ``start_controller``, ``pd_gains``, ``limit_scaled_controller``: the inertia-scaled start
   controller (and the 2D recipe that fails here).
@@ -20,8 +22,10 @@ from .model import JOINTS, TABLE_Z, TIMESTEP, TORQUE_LIMIT, Kinematics, compose
 from .recipe import limit_scaled_controller, pd_gains, start_controller
 from .render import animate, filmstrip, frame, images
 from .scenes import SCENES, Scene
+from . import tasks  # registers the other five tasks in SCENES
+from .tasks import TASKS, ScriptedPath
 
 __all__ = ["ArmEnv", "CM", "JOINTS", "KinematicBaseline", "Kinematics", "SCENES", "START_OFFSET", "Scene",
-           "TABLE_Z", "TIMESTEP", "TORQUE_LIMIT", "animate", "compose", "filmstrip", "frame", "images",
-           "kinematic_baseline", "limit_scaled_controller", "pd_gains", "rollout", "scenes", "start_controller",
+           "TABLE_Z", "TASKS", "TIMESTEP", "ScriptedPath", "TORQUE_LIMIT", "animate", "compose", "filmstrip", "frame", "images",
+           "kinematic_baseline", "limit_scaled_controller", "pd_gains", "rollout", "scenes", "start_controller", "tasks",
            "successes"]

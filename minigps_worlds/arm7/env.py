@@ -76,7 +76,9 @@ class ArmEnv:
         self.start_offset = validate.array("start_offset", start_offset, (3,))
         fixture = (f'<body name="fixture" mocap="true" pos="{targets[0, 0]:g} {targets[0, 1]:g} {TABLE_Z:g}">\n'
                    f'{scene.fixture}</body>')
-        self.model = compose(scene.held, fixture)
+        if scene.bodies:
+            fixture += f'<frame pos="{targets[0, 0]:g} {targets[0, 1]:g} {TABLE_Z:g}">\n{scene.bodies}</frame>'
+        self.model = compose(scene.held, fixture, scene.extra)
         self.model.opt.timestep = self.dt / self.substeps
         if self.model.opt.timestep > TIMESTEP * (1 + 1e-9):
             raise ValueError(f"dt / substeps must be at most {TIMESTEP} s (contact needs it), got "
@@ -178,8 +180,15 @@ class ArmEnv:
         pos, yaw = self.fixture_origin(c, offset)
         self.data.mocap_pos[0], self.data.mocap_quat[0] = pos, _yaw_quat(yaw)
         self.data.qpos[self._qadr] = self.start_q(c)
-        mujoco.mj_forward(self.model, self.data)
+        R, o = _yaw_rot(yaw), self.fixture_origin(0)[0]  # free bodies move with the fixture
+        for j in np.flatnonzero(self.model.jnt_type == mujoco.mjtJoint.mjJNT_FREE):
+            a = self.model.jnt_qposadr[j]
+            self.data.qpos[a:a + 3] = pos + R @ (self.model.qpos0[a:a + 3] - o)
+            mujoco.mju_mulQuat(self.data.qpos[a + 3:a + 7], _yaw_quat(yaw), self.model.qpos0[a + 3:a + 7])
         self.t, self.prev_u, self.penetration = 0, np.zeros(7), 0.0
+        if self.scene.hooks is not None:
+            self.scene.hooks.reset(self)
+        mujoco.mj_forward(self.model, self.data)
         return self.state()
 
     def step(self, u):
@@ -197,6 +206,8 @@ class ArmEnv:
         mujoco.mj_kinematics(self.model, self.data)  # positions and Jacobians at the new state
         mujoco.mj_comPos(self.model, self.data)
         self.prev_u, self.t = u, self.t + 1
+        if self.scene.hooks is not None:
+            self.scene.hooks.step(self)
         return self.state()
 
     # ---- state ---------------------------------------------------------------------------
@@ -267,9 +278,10 @@ class ArmEnv:
     def success(self, x=None):
         """The scene's test at state x (default: now): every point within ``tolerance`` of its real
         target and the object deep enough (lego: seated, its bottom within 1 mm of the lower
-        block's top; ring: at least 2 cm down the peg)."""
+        block's top; ring: at least 2 cm down the peg), and the clause of the scene's hooks if any."""
         close = np.all(np.linalg.norm(self.actual_point_error(x), axis=1) < self.tolerance)
-        return bool(close and self.depth(x) <= self.scene.depth_goal)
+        ok = close and self.depth(x) <= self.scene.depth_goal
+        return bool(ok and (self.scene.hooks is None or self.scene.hooks.success(self)))
 
     # ---- contact ---------------------------------------------------------------------------
 

@@ -28,9 +28,10 @@ def arm_xml():
     return resources.files(__package__).joinpath("assets", "arm.xml").read_text()
 
 
-def compose(held="", fixture=""):
-    """An MjModel of the arm holding ``held`` (geoms in the tool frame) with ``fixture`` in the world."""
-    xml = arm_xml().replace("<!--HELD-->", held).replace("<!--FIXTURE-->", fixture)
+def compose(held="", fixture="", extra=""):
+    """An MjModel of the arm holding ``held`` (geoms in the tool frame) with ``fixture`` in the world;
+    ``extra``: top-level MJCF sections (e.g. ``<equality>``) appended to the model."""
+    xml = arm_xml().replace("<!--HELD-->", held).replace("<!--FIXTURE-->", fixture).replace("</mujoco>", extra + "</mujoco>")
     return mujoco.MjModel.from_xml_string(xml)
 
 

@@ -38,6 +38,7 @@ def images(env, X, view="closeup", width=320, height=240):
         raise ValueError(f"X must have {env.dX} columns (env.dX), got shape {X.shape}")
     data = mujoco.MjData(env.model)
     data.mocap_pos[:], data.mocap_quat[:] = env.data.mocap_pos, env.data.mocap_quat
+    data.qpos[:] = env.data.qpos  # free or sprung fixture bodies as they are now (hidden from x)
     cam = _camera(env, view)
     out = np.empty((len(X), height, width, 3), np.uint8)
     renderer = mujoco.Renderer(env.model, height, width)

@@ -30,6 +30,11 @@ class Scene:
     above the fixture frame (after undoing the perturbation) to be at most ``depth_goal`` m;
     corners: (k, 2) m, the fixture's corners that a perturbation may push (empty: pure
     translation); tolerance: m, every point within it of its real target at the final step.
+    extra: top-level MJCF sections (``<equality>``...); bodies: MJCF of bodies placed in the world at the fixture frame (those with free joints, which
+    MuJoCo allows only at the top level: ``reset`` moves them with the fixture's pose change);
+    hooks: None or an object with ``reset(env)``, ``step(env)`` (after each control step) and
+    ``success(env) -> bool`` (a further clause of the test, read from the simulation now), for
+    scenes whose fixture changes at run time (see ``tasks``).
     """
     name: str
     held: str
@@ -41,6 +46,9 @@ class Scene:
     corners: np.ndarray
     tolerance: float = 0.5 * CM
     description: str = ""
+    bodies: str = ""
+    extra: str = ""
+    hooks: object = None
 
     @property
     def n_points(self):
