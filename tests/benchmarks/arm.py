@@ -1,7 +1,8 @@
 """Time one T = 100 rollout per scene of the MuJoCo arm (minigps_worlds.arm7) and print the figures.
 
-Per scene: the kinematic baseline's rollout (approach in free space, then insertion contact) and a
-start-controller rollout (free space), each the best of 3 runs, plus the model build (compile and
+Per scene (Table I's and the five tasks of minigps_worlds.arm7.tasks): the rollout of the motion
+that succeeds (``tasks.scripted``: the kinematic baseline where a straight descent does, else the
+scripted path: approach in free space, then insertion contact) and a start-controller rollout (free space), each the best of 3 runs, plus the model build (compile and
 IK) once. Targets: under 50 ms per rollout (under 150 ms for a scene that needs a smaller
 timestep). The machine is shared: compare figures from one run, not across runs.
 
@@ -14,7 +15,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from minigps_worlds.arm7 import SCENES, ArmEnv, KinematicBaseline, rollout, start_controller  # noqa: E402
+from minigps_worlds.arm7 import SCENES, ArmEnv, rollout, start_controller  # noqa: E402
+from minigps_worlds.arm7.tasks import scripted  # noqa: E402
 
 
 def best_ms(f, repeats=3):
@@ -32,13 +34,13 @@ def main():
         t0 = time.perf_counter()
         env = ArmEnv(name, T=100)
         build = 1e3 * (time.perf_counter() - t0)
-        base = KinematicBaseline(env, 0)
+        base = scripted(env, 0)
         hold = start_controller(env, beta=0.05)
         ms_base = best_ms(lambda: rollout(env, base, 0, np.random.default_rng(0)))
         ms_free = best_ms(lambda: rollout(env, hold, 0, np.random.default_rng(0)))
         steps = env.substeps * (env.T - 1)
         worst = max(worst, ms_base, ms_free)
-        print(f"{name:>6}: baseline rollout {ms_base:6.1f} ms, start-controller rollout {ms_free:6.1f} ms "
+        print(f"{name:>9}: success-motion rollout {ms_base:6.1f} ms, start-controller rollout {ms_free:6.1f} ms "
               f"({steps} MuJoCo steps of {env.model.opt.timestep * 1e3:.1f} ms; build {build:.0f} ms)")
     print(f"scenes={len(SCENES)} rollout_ms_max={worst:.1f}")
 
