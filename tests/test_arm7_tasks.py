@@ -87,10 +87,11 @@ def test_perturbations_are_hidden_and_move_what_stands_on_the_table(envs):
 
 def test_random_full_torques_stay_finite_and_impacts_stay_bounded(envs):
     """Every joint at +-its limit, signs redrawn each step, a whole rollout from the start and
-    from the inserted state (after the scripted success). As on the Table I scenes (tests/
-    test_arm7.py), MuJoCo's soft contact lets an impact at 2-3 m/s overshoot: measured 0.6-21 mm
-    (worst: the lego blocks; the screwed cap, held by the thread, 0.6-0.9 mm). Under 1 mm holds
-    for insertion contact (test_success_tests_...), not for such impacts."""
+    from the inserted state (after the scripted success). With the PR2's safety controller
+    (model.safety_actuators) the impacts stay slow; measured 0-2.3 mm over 2 seeds x 2 starts
+    (0.3 mm for the screwed caps), against 1 mm asked for: MuJoCo's soft contact still lets an
+    impact overshoot by about its speed times the 4 ms contact time constant. The bound is
+    that of tests/test_arm7.py (4 mm); insertion contact stays under 1 mm (next test)."""
     for name in NAMES:
         env = get(envs, name)
         env.track_penetration = True
@@ -106,7 +107,7 @@ def test_random_full_torques_stay_finite_and_impacts_stay_bounded(envs):
                 assert np.all(np.isfinite(env.step(env.torque_limit * r.choice([-1.0, 1.0], 7))))
             worst = max(worst, env.penetration)
         env.track_penetration = False
-        assert worst < 2.5 * CM, f"{name}: penetration {worst * 1e3:.1f} mm"
+        assert worst < 4 * MM, f"{name}: penetration {worst * 1e3:.1f} mm"
 
 
 # ---- success tests ---------------------------------------------------------------------------
@@ -114,7 +115,7 @@ def test_random_full_torques_stay_finite_and_impacts_stay_bounded(envs):
 @pytest.mark.parametrize("name", NAMES)
 def test_success_tests_reject_failures_and_accept_the_scripted_motion(envs, name):
     """Accept: the kinematic baseline's straight descent where it suffices (lego_free, lego_held,
-    airplane), else the scripted motion (shoe: via the waypoints; bottles: two turns), with
+    airplane), else the scripted motion (shoe: via the waypoints; bottles: 1.5 turns), with
     insertion contact under 1 mm (measured <= 0.14 mm). Reject: holding the start; the straight
     descent on the shoe (on the toe box) and the bottles (on the thread, not screwed)."""
     env = get(envs, name)
@@ -128,9 +129,9 @@ def test_success_tests_reject_failures_and_accept_the_scripted_motion(envs, name
     if name in ("shoe", "bottle", "bottle2"):
         fail = rollout(env, KinematicBaseline(env, 0), 0, rng())
         assert not fail["success"]
-        if name != "shoe":  # on the thread, not screwed: within 6-8 mm, fails both clauses
+        if name != "shoe":  # engaged but stopped on the thread, one thread length short
             assert env.engaged and env.scene.hooks.advance(env) < 1 * MM
-            assert 5 * MM < np.linalg.norm(fail["error"], axis=1).max() < 9 * MM
+            np.testing.assert_allclose(np.linalg.norm(fail["error"], axis=1), env.scene.hooks.length, atol=0.6 * MM)
 
 
 def test_lego_seating_clause_follows_the_lower_block_and_airplane_needs_both_in(envs):
@@ -245,10 +246,10 @@ def test_cap_engages_only_on_the_thread_and_advances_only_while_turning(envs, na
         engaged.append(env.engaged)
     engaged = np.array(engaged)
     k = int(np.argmax(engaged))
-    assert 30 < k < 60 and engaged[k:].all()
+    assert 20 < k < 45 and engaged[k:].all()
     dz, da = np.diff(z[k + 6:]), np.diff(np.unwrap(turn[k + 6:]))  # after the weld pulls the cap on (0.3 s, < 0.3 mm)
     np.testing.assert_allclose(dz, th.pitch / (2 * np.pi) * da, atol=20e-6)  # on the helix, 20 um per step
-    assert abs(np.sum(da)) > 2 * np.pi * 1.9 and env.success()
+    assert abs(np.sum(da)) > 2 * np.pi * (th.length / th.pitch - 0.1) and env.success()
     np.testing.assert_allclose(th.advance(env), th.length, atol=0.2 * MM)
 
 

@@ -29,12 +29,15 @@ class Scene:
     is fully inserted; depth_point, depth_goal: success also needs point ``depth_point``'s height
     above the fixture frame (after undoing the perturbation) to be at most ``depth_goal`` m;
     corners: (k, 2) m, the fixture's corners that a perturbation may push (empty: pure
-    translation); tolerance: m, every point within it of its real target at the final step.
-    extra: top-level MJCF sections (``<equality>``...); bodies: MJCF of bodies placed in the world at the fixture frame (those with free joints, which
-    MuJoCo allows only at the top level: ``reset`` moves them with the fixture's pose change);
-    hooks: None or an object with ``reset(env)``, ``step(env)`` (after each control step) and
-    ``success(env) -> bool`` (a further clause of the test, read from the simulation now), for
-    scenes whose fixture changes at run time (see ``tasks``).
+    translation); tolerance: m, every point within it of its real target at the final step;
+    world: optional MJCF placed at the world level beside the fixture (e.g. a free body that
+    rests on the table); check: optional ``check(env, x) -> bool``, a further condition of the
+    success test (x: the state, or None for now).
+    bodies: MJCF of bodies placed in the world at the fixture frame's nominal position (free
+    bodies, which MuJoCo allows only at the top level: ``reset`` moves every free joint with the
+    fixture's pose change); extra: top-level MJCF sections (``<equality>``...); hooks: None or an
+    object with ``reset(env)`` and ``step(env)`` (after each control step), for scenes whose
+    model changes at run time (the bottle cap's thread, see ``tasks``).
     """
     name: str
     held: str
@@ -46,6 +49,8 @@ class Scene:
     corners: np.ndarray
     tolerance: float = 0.5 * CM
     description: str = ""
+    world: str = ""
+    check: object = None
     bodies: str = ""
     extra: str = ""
     hooks: object = None

@@ -6,7 +6,8 @@ Every scene keeps the state and start recipe of ``env`` (7 q, 7 qdot, point velo
 errors from the nominal targets, previous torque; start 9.1 cm from the target); what moves
 beside the arm (a free block, a sprung holder, the cap's thread) is hidden from the state. Each
 success test is fixed here for every later chapter: every object point within 5 mm of its real
-target at the final step, the depth clause of ``Scene`` and the clause of the scene's ``hooks``.
+target at the final step, the depth clause of ``Scene`` and the scene's ``check`` (read from the
+simulation now: the free block's or the thread's state is not in x).
 
 ``ScriptedPath`` tracks a given tool path (and turn about the tool's axis) with the kinematic
 baseline's joint PD: the scripted motions that show a success test accepting.
@@ -42,20 +43,7 @@ def _block_geoms(z0, friction, cls="fixture", extra="", pitch=16 * MM, stud_radi
     return xml
 
 
-class Hooks:
-    """No run-time change and no extra clause (the base of the scenes' hooks)."""
-
-    def reset(self, env):
-        pass
-
-    def step(self, env):
-        pass
-
-    def success(self, env):
-        return True
-
-
-class SeatedOn(Hooks):
+class SeatedOn:
     """Success clause for a lower block that moves: the held block's bottom centre (point 0) in the
     frame of body ``body`` as it is now is within ``lateral`` m of its axis and at most 1 mm above
     its top ``top`` (m, in that body's frame): seated on the block wherever it went."""
@@ -63,7 +51,7 @@ class SeatedOn(Hooks):
     def __init__(self, body, top, lateral=2 * MM):
         self.body, self.top, self.lateral = body, top, lateral
 
-    def success(self, env):
+    def __call__(self, env, x=None):
         b = _id(env.model, mujoco.mjtObj.mjOBJ_BODY, self.body)
         R = env.data.xmat[b].reshape(3, 3)
         p = R.T @ (env.points()[0] - env.data.xpos[b])
@@ -92,7 +80,7 @@ def lego_free(friction=0.3, table_friction=0.4, mass=0.03):
     fixture = '<geom name="mark" type="cylinder" size="0.03 0.0002" contype="0" conaffinity="0" rgba="0.8 0.8 0.75 1"/>\n'
     return Scene("lego_free", base.held, fixture, base.points, tool_target=np.array([0.0, 0.0, 2 * H]),
                  depth_point=0, depth_goal=H + 1 * MM, corners=base.corners, bodies=bodies,
-                 hooks=SeatedOn("lower", H), description="a Duplo block onto another standing free on the table")
+                 check=SeatedOn("lower", H), description="a Duplo block onto another standing free on the table")
 
 
 def lego_held(friction=0.3, stiffness=300.0, damping=6.0, yaw_stiffness=0.3, holder_mass=0.2, post=6 * CM):
@@ -124,16 +112,16 @@ def lego_held(friction=0.3, stiffness=300.0, damping=6.0, yaw_stiffness=0.3, hol
     top = 5 * MM + H
     return Scene("lego_held", base.held, fixture + holder, base.points, tool_target=np.array([0.0, 0.0, post + top + H]),
                  depth_point=0, depth_goal=post + top + 1 * MM, corners=base.corners,
-                 hooks=SeatedOn("lower", top), description="a Duplo block onto another held in a spring-mounted holder")
+                 check=SeatedOn("lower", top), description="a Duplo block onto another held in a spring-mounted holder")
 
 
-class BothIn(Hooks):
+class BothIn:
     """Success clause: point ``point`` (the peg's tip) at most ``goal`` m above the fixture frame."""
 
     def __init__(self, point, goal):
         self.point, self.goal = point, goal
 
-    def success(self, env):
+    def __call__(self, env, x=None):
         pos, yaw = env.fixture_origin(env.condition, env.offset)
         d = env.points()[self.point] - pos
         return bool(d[2] <= self.goal)  # the fixture turns only about the vertical
@@ -183,7 +171,7 @@ def airplane(friction=0.5, peg_radius=4 * MM, peg_length=2 * CM, peg_x=1.0 * CM,
                 f'{rgba} {f}/>\n')
     points = np.array([[peg_x, 0.0, tip], [0.0, 0.0, -2 * bz], [bx, by, 0.0]])
     return Scene("airplane", held, fix, points, tool_target=np.array([0.0, 0.0, floor + 2 * bz]), depth_point=1,
-                 depth_goal=floor + 1 * MM, corners=np.zeros((0, 2)), hooks=BothIn(0, floor - 1.5 * CM),
+                 depth_goal=floor + 1 * MM, corners=np.zeros((0, 2)), check=BothIn(0, floor - 1.5 * CM),
                  description="a toy airplane's gear: the wheels' axle peg, then the base into the slot")
 
 
@@ -227,7 +215,7 @@ def shoe(friction=0.3, mass=0.15):
                  description="a shoe tree into a shoe: down through the opening, then forward under the toe box")
 
 
-class Thread(Hooks):
+class Thread:
     """The bottle's thread, engaged at run time (``bottle``).
 
     Before engagement the cap is part of the tool and rests on the thread's start (the collar)
@@ -287,11 +275,12 @@ class Thread(Hooks):
         """How far (m) the cap has screwed down since it engaged (0 before)."""
         return -float(env.data.qpos[self._ids(env)[3]]) if env.engaged else 0.0
 
-    def success(self, env):
+    def __call__(self, env, x=None):
+        """The success clause: engaged and advanced at least ``length`` - 1 mm."""
         return bool(env.engaged and self.advance(env) >= self.length - 1 * MM)
 
 
-def bottle(pitch=3 * MM, cap_height=12 * MM, turns=2.0, neck_radius=1.3 * CM, clearance=0.5 * MM, wall=2.5 * MM,
+def bottle(pitch=3 * MM, cap_height=12 * MM, turns=1.5, neck_radius=1.3 * CM, clearance=0.5 * MM, wall=2.5 * MM,
            friction=0.5, mass=0.02, name="bottle"):
     """A cap screwed onto a bottle: a threaded coupling engaged only once the arm brings the cap there.
 
@@ -299,7 +288,8 @@ def bottle(pitch=3 * MM, cap_height=12 * MM, turns=2.0, neck_radius=1.3 * CM, cl
     its sides): ``cap_height`` (12 mm) tall, an 8-box wall with ``clearance`` (0.5 mm) around the
     neck and a top. The thread is not geometry: a collar (its start, 1.5 mm proud of the neck) on
     which the cap's wall rests, then ``Thread`` (the run-time coupling: ``pitch`` 3 mm per turn,
-    ``turns`` 2 turns to seated). Points: the cap's bottom centre and a point 5 cm above it on the
+    ``turns`` 1.5 turns to seated: at the wrist roll's safety limit of 3.6 rad/s two turns
+    would not fit a 5 s rollout after the approach). Points: the cap's bottom centre and a point 5 cm above it on the
     axis (2 points: the cap is radially symmetric). Success: points within 5 mm of their real
     targets (the seated cap), its bottom at most 1 mm above its seated height, and the thread
     engaged and advanced at least ``turns`` x pitch - 1 mm.
@@ -337,10 +327,10 @@ def bottle(pitch=3 * MM, cap_height=12 * MM, turns=2.0, neck_radius=1.3 * CM, cl
              f'<weld name="grip" body1="thread" body2="tool" relpose="0 0 0 1 0 0 0" active="false" solref="0.004 1" '
              f'solimp="0.99 0.999 0.001"/></equality>\n')
     points = np.array([[0.0, 0.0, -cap_height], [0.0, 0.0, -cap_height + 5 * CM]])
-    seated = z_engage - L
+    seated, thread = z_engage - L, Thread(pitch, z_engage, L)
     return Scene(name, held, fix, points, tool_target=np.array([0.0, 0.0, seated]), depth_point=0,
                  depth_goal=seated - cap_height + 1 * MM, corners=np.zeros((0, 2)), extra=extra,
-                 hooks=Thread(pitch, z_engage, L),
+                 hooks=thread, check=thread,
                  description=f"a cap ({cap_height * 1e3:.0f} mm) screwed onto a bottle ({pitch * 1e3:.1f} mm pitch)")
 
 
@@ -369,9 +359,11 @@ class ScriptedPath(KinematicBaseline):
         times = np.array([k[0] for k in knots], float)
         offs = np.array([k[1] for k in knots], float)
         turns = np.array([k[2] if len(k) > 2 else 0.0 for k in knots], float)
+        linear = np.array([len(k) > 3 and k[3] == "linear" for k in knots])
         time = np.arange(env.T) * env.dt
         seg = np.clip(np.searchsorted(times, time, side="right") - 1, 0, len(times) - 2)
-        s = _smoothstep((time - times[seg]) / (times[seg + 1] - times[seg]))[:, None]
+        frac = np.clip((time - times[seg]) / (times[seg + 1] - times[seg]), 0.0, 1.0)
+        s = np.where(linear[seg + 1], frac, _smoothstep(frac))[:, None]
         path = offs[seg] + s * (offs[seg + 1] - offs[seg])
         turn = turns[seg] + s[:, 0] * (turns[seg + 1] - turns[seg])
         self.tool_path = goal + path
@@ -401,15 +393,15 @@ def scripted(env, condition=0):
     """A motion that succeeds on ``env``'s scene unperturbed: the kinematic baseline where a straight
     descent does (lego, ring, lego_free, lego_held, airplane), else a ``ScriptedPath``: the shoe
     tree through ``SHOE_WAYPOINTS`` then forward under the toe box; the cap down onto the thread,
-    then two turns clockwise (seen from above) along the helix."""
+    then its turns clockwise (seen from above) along the helix at a constant rate."""
     name = env.scene.name
     if name == "shoe":
         knots = [start_knot(env), *SHOE_WAYPOINTS, (4.2, (0.0, 0.0, 0.3 * CM)), (4.6, (0.0, 0.0, 0.0))]
         return ScriptedPath(env, condition, knots)
-    if isinstance(env.scene.hooks, Thread):
+    if isinstance(env.scene.hooks, Thread):  # the wrist roll's safety limit is 3.6 rad/s: turn at ~3.1
         L = env.scene.hooks.length
         turns = L / env.scene.hooks.pitch
-        knots = [start_knot(env), (1.5, (0.0, 0.0, L + 5 * CM)), (2.5, (0.0, 0.0, L - 0.5 * MM)),
-                 (4.5, (0.0, 0.0, 0.0), -2 * np.pi * turns)]
+        knots = [start_knot(env), (1.0, (0.0, 0.0, L + 5 * CM)), (1.7, (0.0, 0.0, L - 0.5 * MM)),
+                 (1.8, (0.0, 0.0, L - 0.5 * MM)), (4.8, (0.0, 0.0, 0.0), -2 * np.pi * turns, "linear")]
         return ScriptedPath(env, condition, knots)
     return KinematicBaseline(env, condition)
