@@ -51,11 +51,11 @@ def safety_actuators():
     return "<actuator>\n" + "\n".join(motors + dampers) + "\n</actuator>\n"
 
 
-def compose(held="", fixture=""):
+def compose(held="", fixture="", extra=""):
     """An MjModel of the arm holding ``held`` (geoms in the tool frame) with ``fixture`` in the world,
-    driven by ``safety_actuators``."""
+    driven by ``safety_actuators``; ``extra``: further top-level MJCF sections (e.g. ``<equality>``)."""
     xml = arm_xml().replace("<!--HELD-->", held).replace("<!--FIXTURE-->", fixture)
-    xml = xml.replace("</mujoco>", safety_actuators() + "</mujoco>")
+    xml = xml.replace("</mujoco>", safety_actuators() + extra + "</mujoco>")
     return mujoco.MjModel.from_xml_string(xml)
 
 

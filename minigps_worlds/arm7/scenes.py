@@ -33,6 +33,11 @@ class Scene:
     world: optional MJCF placed at the world level beside the fixture (e.g. a free body that
     rests on the table); check: optional ``check(env, x) -> bool``, a further condition of the
     success test (x: the state, or None for now).
+    bodies: MJCF of bodies placed in the world at the fixture frame's nominal position (free
+    bodies, which MuJoCo allows only at the top level: ``reset`` moves every free joint with the
+    fixture's pose change); extra: top-level MJCF sections (``<equality>``...); hooks: None or an
+    object with ``reset(env)`` and ``step(env)`` (after each control step), for scenes whose
+    model changes at run time (the bottle cap's thread, see ``tasks``).
     """
     name: str
     held: str
@@ -46,6 +51,9 @@ class Scene:
     description: str = ""
     world: str = ""
     check: object = None
+    bodies: str = ""
+    extra: str = ""
+    hooks: object = None
 
     @property
     def n_points(self):
