@@ -7,7 +7,8 @@ protocol of DESIGN.md so that ``minigps.trajopt.train`` and ``minigps.gps.train`
 - ``KinematicBaseline``, ``kinematic_baseline``, ``rollout``, ``successes``: Table I's baseline.
 - ``start_controller``, ``pd_gains``, ``limit_scaled_controller``: the inertia-scaled start
   controller (and the 2D recipe that fails here).
-- ``Kinematics``, ``compose``: the model, forward/inverse kinematics, the joint-space inertia.
+- ``Kinematics``, ``compose``: the model, forward/inverse kinematics, the joint-space inertia;
+  ``VELOCITY_LIMIT``, ``K_VELOCITY``: the PR2 safety controller the motors apply.
 - ``images``, ``frame``, ``filmstrip``, ``animate``: offscreen pictures.
 
 Import this package before ``mujoco`` on a headless machine (it sets ``MUJOCO_GL=egl``).
@@ -16,12 +17,12 @@ from . import _gl  # noqa: F401  (must run before mujoco is imported)
 from . import scenes
 from .baseline import KinematicBaseline, kinematic_baseline, rollout, successes
 from .env import CM, START_OFFSET, ArmEnv
-from .model import JOINTS, TABLE_Z, TIMESTEP, TORQUE_LIMIT, Kinematics, compose
+from .model import JOINTS, K_VELOCITY, TABLE_Z, TIMESTEP, TORQUE_LIMIT, VELOCITY_LIMIT, Kinematics, compose
 from .recipe import limit_scaled_controller, pd_gains, start_controller
 from .render import animate, filmstrip, frame, images
 from .scenes import SCENES, Scene
 
-__all__ = ["ArmEnv", "CM", "JOINTS", "KinematicBaseline", "Kinematics", "SCENES", "START_OFFSET", "Scene",
-           "TABLE_Z", "TIMESTEP", "TORQUE_LIMIT", "animate", "compose", "filmstrip", "frame", "images",
+__all__ = ["ArmEnv", "CM", "JOINTS", "K_VELOCITY", "KinematicBaseline", "Kinematics", "SCENES", "START_OFFSET",
+           "Scene", "TABLE_Z", "TIMESTEP", "TORQUE_LIMIT", "VELOCITY_LIMIT", "animate", "compose", "filmstrip", "frame", "images",
            "kinematic_baseline", "limit_scaled_controller", "pd_gains", "rollout", "scenes", "start_controller",
            "successes"]

@@ -5,7 +5,9 @@ The arm is ``assets/arm.xml`` (seven revolute joints in the PR2's order, torque-
 with ``gravcomp="1"``, the stand-in for the PR2's spring counterbalance). A scene adds two XML
 pieces: the held object's geoms inside the body ``tool`` (so its weight is compensated with the
 arm's and zero torque holds still) and the fixture, a mocap body that ``reset`` can move without
-recompiling (the hidden perturbation). ``compose(held, fixture)`` does the text substitution.
+recompiling (the hidden perturbation). ``compose(held, fixture)`` does the text substitution. It also
+appends the joints' motors (``safety_actuators``): the torque u goes in ``data.ctrl[:7]`` and every
+physics step clips it into the PR2 safety controller's velocity band.
 
 Units SI: m, kg, s, rad, N m.
 """

@@ -3,7 +3,8 @@
      description; link inertias approximate. The shoulder-pan axis is the world origin; the table
      top is at z = -0.40 m. Only the held object (geoms inside body "tool") and the scene's fixture
      and table collide: the links are visual. The composing code in model.py replaces the two
-     markers HELD and FIXTURE below by a scene's XML. -->
+     markers HELD and FIXTURE below by a scene's XML and appends the motors (model.safety_actuators:
+     the PR2's safety controller). -->
 <mujoco model="pr2_like_arm">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10" gravity="0 0 -9.81"/>
