@@ -3,10 +3,12 @@
 ``minigps`` never imports this package. The notebooks use :func:`check` in their exercise
 check cells and :func:`choose` to carry on with the reference implementation when an exercise
 is not solved yet; :func:`stored` loads a study stored in ``results/`` (see ``book/study.py``),
-:func:`live` runs its reduced version and :func:`assert_within` compares the two.
+:func:`live` runs its reduced version and :func:`assert_within` compares the two;
+:func:`wilson` and :func:`rate` give a success rate's 95 % interval.
 """
 from .studies import assert_within, live, stored
+from .intervals import distinguishable, rate, wilson
 from .checks import CHECK_LABEL, Args, Case, Verdict, check, choose, describe, evaluate, seeded, strict_mode
 
 __all__ = ["CHECK_LABEL", "Args", "Case", "Verdict", "assert_within", "check", "choose", "describe",
-           "evaluate", "live", "seeded", "stored", "strict_mode"]
+           "distinguishable", "evaluate", "live", "rate", "seeded", "stored", "strict_mode", "wilson"]
