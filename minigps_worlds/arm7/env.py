@@ -41,7 +41,9 @@ class ArmEnv:
     positions on the table, one per condition (default one, (0.60, -0.20) m); perturbation: m,
     the std of each horizontal component of the fixture displacement d (``"gaussian"``, training)
     or its length in a uniformly random direction (``"radius"``, testing); T (100 steps = 5 s),
-    dt (0.05 s), substeps (25, each ``TIMESTEP`` = 2 ms); start_offset: (3,) m, where the tool
+    dt (0.05 s), substeps (25, each ``TIMESTEP`` = 2 ms; more substeps give a finer step, and every
+    contact's solref time constant shrinks with it, kept at 2 steps: 100 substeps = 0.5 ms steps
+    hold even violent impacts under 1 mm, at ~3x the cost); start_offset: (3,) m, where the tool
     starts relative to its inserted position (same orientation, at rest): the one start recipe of
     every scene (default (-3, 3, 8) cm, 9.1 cm away); scene_options: keyword arguments for the
     scene's builder (``scenes.lego`` / ``scenes.ring``) when ``scene`` is a name.
@@ -85,6 +87,9 @@ class ArmEnv:
         if self.model.opt.timestep > TIMESTEP * (1 + 1e-9):
             raise ValueError(f"dt / substeps must be at most {TIMESTEP} s (contact needs it), got "
                              f"{self.model.opt.timestep:g}")
+        refine = self.model.opt.timestep / TIMESTEP  # < 1: a finer step, with stiffer contacts to match
+        self.model.geom_solref[:, 0] *= refine
+        self.model.eq_solref[:, 0] *= refine
         self.data = mujoco.MjData(self.model)
         self.kin = Kinematics(self.model)
         self._qadr, self._dadr = self.kin.qadr, self.kin.dadr
