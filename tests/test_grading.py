@@ -202,7 +202,8 @@ def cycle(tmp_path_factory):
 
 def test_release_is_the_chapter(cycle):
     """nbgrader's student version and make_chapters.py's agree: same cells, sources, outputs,
-    ids and execution counts; metadata differs only by nbgrader's own keys."""
+    ids and execution counts; metadata differs only by nbgrader's own keys (and the chapter's record
+    of the sources it was generated from, make_chapters' guard against overwriting edits)."""
     _, solution, release = cycle
     chapter = bookutils.make_chapter(solution)
     assert len(release.cells) == len(chapter.cells)
@@ -213,7 +214,8 @@ def test_release_is_the_chapter(cycle):
         extra = {"nbgrader", "deletable", "editable"}
         assert {k: v for k, v in r.metadata.items() if k not in extra} == \
             {k: v for k, v in c.metadata.items() if k not in extra}
-    assert release.metadata == chapter.metadata
+    assert release.metadata == {k: v for k, v in chapter.metadata.items() if k != "minigps"}
+    assert set(chapter.metadata["minigps"]) == {"sources_sha256"}
     assert release.cells[2].source.endswith("    # YOUR CODE HERE\n    raise NotImplementedError()")
 
 
@@ -234,6 +236,6 @@ def test_autograded_notebook_says_why(cycle):
     course, _, _ = cycle
     graded = bookutils.read(course / "autograded" / "half" / ASSIGNMENT / f"{ASSIGNMENT}.ipynb")
     texts = ["".join(o.get("text", "")) + o.get("evalue", "") for o in graded.cells[3].outputs]
-    assert any("double: case 1 of 2 failed" in t for t in texts), texts
+    assert any("double: 2 of 2 cases failed" in t and "output is 3, expected 2" in t for t in texts), texts
     assert any("double did not pass its check" in t for t in texts), texts
     assert [o.output_type for o in graded.cells[5].outputs] == ["stream"]  # quadruple: no error
