@@ -26,6 +26,11 @@ single digits.)
 Also the length rule: no code cell over 40 lines, no markdown cell over 50. An exception is
 declared as ``metadata["minigps"]["long_cells"] = [{"id": "<cell id>", "why": "..."}]``.
 
+Outputs of cells marked ``# NBVAL_IGNORE_OUTPUT`` count too: the guard checks the prose against
+what the book shows (the stored outputs); after a re-execution that changes such a number, it
+fails. A semantic slip with a true number (the right figure attributed to the wrong quantity) is
+beyond it.
+
 The test reads the notebooks' JSON only (no execution): a notebook's prose is checked against
 the outputs it was last executed with, so re-execute (book/execute.py NN) before running it.
 """
@@ -192,7 +197,7 @@ def declared(nb, key):
 # the checks
 
 def unshown_figures(nb):
-    """[(cell index, figure, context)] of prose figures neither shown nor declared; and the
+    """[(cell index, cell id, figure, context)] of prose figures neither shown nor declared; and the
     declared constants that are stale or have no reason."""
     s = shown(nb)
     constants = {}
@@ -212,7 +217,7 @@ def unshown_figures(nb):
                 constants[key] = True
             elif not s.has(key):
                 context = source[max(0, pos - 50):pos + len(figure) + 30].replace("\n", " ")
-                missing.append((i, figure, context))
+                missing.append((i, cell.get("id"), figure, context))
     problems += [f"text constant {k!r} is declared but the prose no longer states it"
                  for k, used in constants.items() if not used]
     return missing, problems
@@ -249,8 +254,8 @@ def _params():
 def test_prose_figures_are_shown(path):
     nb = json.loads(path.read_text(encoding="utf-8"))
     missing, problems = unshown_figures(nb)
-    lines = [f"{path.name}, cell {i}: figure {fig!r} is not in the outputs or stored results "
-             f"(...{ctx}...)" for i, fig, ctx in missing] + [f"{path.name}: {p}" for p in problems]
+    lines = [f"{path.name}, cell {i} (id {cid}): figure {fig!r} is not in the outputs or stored "
+             f"results (...{ctx}...)" for i, cid, fig, ctx in missing] + [f"{path.name}: {p}" for p in problems]
     assert not lines, (
         "\n".join(lines) + "\nHint: print the number in a code cell (rounded as the prose "
         "quotes it) or take it from a stored study (minigps_book.stored); only a constant of the "
