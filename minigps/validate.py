@@ -125,3 +125,12 @@ def count(name, value, minimum=0):
     if not ok:
         raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
     return int(value)
+
+
+def index(name, value, n):
+    """Return ``value`` as an int index in [0, n); bools, floats and other types are refused."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name} must be an int in [0, {n}), got {value!r}")
+    if not 0 <= value < n:
+        raise ValueError(f"{name} must be in [0, {n}), got {value}")
+    return int(value)

@@ -212,11 +212,7 @@ class InsertionEnv:
 
     def check_condition(self, condition):
         """``condition`` as an int index into ``conditions``; ValueError naming it otherwise."""
-        if isinstance(condition, (bool, np.bool_)) or not isinstance(condition, (int, np.integer)):
-            raise ValueError(f"condition must be an int in [0, {len(self.conditions)}), got {condition!r}")
-        if not 0 <= condition < len(self.conditions):
-            raise ValueError(f"condition must be in [0, {len(self.conditions)}), got {condition}")
-        return int(condition)
+        return validate.index("condition", condition, len(self.conditions))
 
     def start_tip(self, condition):
         """Where the object's tip starts in ``condition``: (2,) m (the object points down)."""

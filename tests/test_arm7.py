@@ -179,6 +179,25 @@ def test_safety_controller_band_is_the_pr2_rule():
     assert abs(env.data.qfrc_actuator[env.kin.dadr[4]] - 3.6) < 1e-9
 
 
+def random_full_torques(env, seeds=range(3)):
+    """Every joint at +-its torque limit, signs redrawn each step, a whole rollout, from the start
+    pose and from the inserted pose: (deepest penetration m, fastest |qdot| per joint (7,))."""
+    env.track_penetration = True
+    worst, fastest = 0.0, np.zeros(7)
+    for start in ("start", "inserted"):
+        for seed in seeds:
+            r = rng(seed)
+            x = env.reset(0, r)
+            if start == "inserted":
+                env.set_joint_state(env.target_q(0))
+            for _ in range(env.T - 1):
+                x = env.step(env.torque_limit * r.choice([-1.0, 1.0], 7))
+                assert np.all(np.isfinite(x))
+                fastest = np.maximum(fastest, np.abs(x[env.index["qdot"]]))
+            worst = max(worst, env.penetration)
+    return worst, fastest
+
+
 def test_random_full_torques_stay_finite_within_the_velocity_limits_and_sink_under_4mm():
     """Every joint at +-its torque limit, signs redrawn each step, a whole rollout, from the start
     pose and from the inserted pose, 3 seeds each. The safety controller keeps every joint within
@@ -187,20 +206,7 @@ def test_random_full_torques_stay_finite_within_the_velocity_limits_and_sink_und
     such an impact: measured worst 2.7 mm over 20 rollouts per scene (was 13-18 mm). Asserted: < 4 mm."""
     from minigps_worlds.arm7.model import VELOCITY_LIMIT
     for name in NAMES:
-        env = ArmEnv(name)
-        env.track_penetration = True
-        worst, fastest = 0.0, np.zeros(7)
-        for start in ("start", "inserted"):
-            for seed in range(3):
-                r = rng(seed)
-                x = env.reset(0, r)
-                if start == "inserted":
-                    env.set_joint_state(env.target_q(0))
-                for _ in range(env.T - 1):
-                    x = env.step(env.torque_limit * r.choice([-1.0, 1.0], 7))
-                    assert np.all(np.isfinite(x))
-                    fastest = np.maximum(fastest, np.abs(x[env.index["qdot"]]))
-                worst = max(worst, env.penetration)
+        worst, fastest = random_full_torques(ArmEnv(name))
         assert np.all(fastest < 1.25 * VELOCITY_LIMIT), f"{name}: speeds {fastest / VELOCITY_LIMIT}"
         assert np.all(fastest[2:] > 0.5 * VELOCITY_LIMIT[2:])  # the light joints do reach their limits
         assert worst < 4e-3, f"{name}: penetration {worst * 1e3:.2f} mm"
@@ -357,17 +363,6 @@ def test_a_finer_step_holds_random_full_torques_under_1mm(name):
     (measured worst 0.34 mm lego, 0.40 mm ring over 3 seeds x 2 start poses), and the baseline
     still seats. The default 2 ms step trades that for ~3x speed (worst 1.8-2.7 mm there, above)."""
     env = ArmEnv(name, substeps=100)
-    env.track_penetration = True
-    worst = 0.0
-    for start in ("start", "inserted"):
-        for seed in range(3):
-            r = rng(seed)
-            x = env.reset(0, r)
-            if start == "inserted":
-                env.set_joint_state(env.target_q(0))
-            for _ in range(env.T - 1):
-                x = env.step(env.torque_limit * r.choice([-1.0, 1.0], 7))
-            assert np.all(np.isfinite(x))
-            worst = max(worst, env.penetration)
+    worst, _ = random_full_torques(env)
     assert worst < 0.8e-3, f"{name}: penetration {worst * 1e3:.2f} mm at 0.5 ms steps"
     assert rollout(env, KinematicBaseline(env, 0), 0, rng())["success"]

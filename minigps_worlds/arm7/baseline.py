@@ -9,11 +9,12 @@ fed forward (gravity is compensated by the model). It never reacts to contact be
 stiffness, so a fixture moved by more than the lead-in can correct leaves the object jammed or
 resting on top.
 """
-import inspect
 
 import numpy as np
 
 from minigps import validate
+
+from ..control import _caller  # the same policy-calling convention as the 2D worlds
 
 
 def _smoothstep(s):
@@ -33,7 +34,7 @@ class KinematicBaseline:
 
     def __init__(self, env, condition, above=0.05, t_approach=1.5, t_descend=1.5, omega=8.0, zeta=1.0):
         self.env = env
-        c = env._check_condition(condition)
+        c = env.check_condition(condition)
         above = validate.positive("above", above, allow_zero=True)
         t_approach = validate.positive("t_approach", t_approach)
         t_descend = validate.positive("t_descend", t_descend)
@@ -63,20 +64,6 @@ class KinematicBaseline:
         q, qd = x[self.env.index["q"]], x[self.env.index["qdot"]]
         u = self.kp @ (self.q_ref[t] - q) + self.kd @ (self.qdot_ref[t] - qd) + self._c * self.qdot_ref[t]
         return np.clip(u, -self._lim, self._lim)
-
-
-def _caller(policy):
-    """f(t, x, rng) -> u from an object with act(t, x[, rng]) or such a callable."""
-    f = policy.act if hasattr(policy, "act") else policy
-    if not callable(f):
-        raise TypeError(f"policy must be callable or have an act method, got {type(policy).__name__}")
-    try:
-        params = [p for p in inspect.signature(f).parameters.values()
-                  if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD, p.VAR_POSITIONAL)]
-        three = len(params) >= 3 or any(p.kind == p.VAR_POSITIONAL for p in params)
-    except (TypeError, ValueError):
-        three = False
-    return (lambda t, x, rng: f(t, x, rng)) if three else (lambda t, x, rng: f(t, x))
 
 
 def rollout(env, policy, condition, rng, offset=None):

@@ -118,16 +118,13 @@ class ArmEnv:
 
     # ---- conditions, targets, start poses -----------------------------------------------
 
-    def _check_condition(self, condition):
-        if isinstance(condition, (bool, np.bool_)) or not isinstance(condition, (int, np.integer)):
-            raise ValueError(f"condition must be an int in [0, {len(self.conditions)}), got {condition!r}")
-        if not 0 <= condition < len(self.conditions):
-            raise ValueError(f"condition must be in [0, {len(self.conditions)}), got {condition}")
-        return int(condition)
+    def check_condition(self, condition):
+        """``condition`` as an int index into ``conditions``; ValueError naming it otherwise."""
+        return validate.index("condition", condition, len(self.conditions))
 
     def fixture_origin(self, condition, offset=(0.0, 0.0, 0.0)):
         """(position (3,), yaw) of the fixture frame in ``condition`` with pose change ``offset``."""
-        c = self._check_condition(condition)
+        c = self.check_condition(condition)
         o = np.asarray(offset, dtype=float)
         return np.array([self.conditions[c, 0] + o[0], self.conditions[c, 1] + o[1], TABLE_Z]), float(o[2])
 
@@ -144,11 +141,11 @@ class ArmEnv:
 
     def start_q(self, condition):
         """Start joint angles (7,) rad: the tool ``start_offset`` from its inserted position, by IK."""
-        return self._q_start[self._check_condition(condition)].copy()
+        return self._q_start[self.check_condition(condition)].copy()
 
     def target_q(self, condition):
         """Joint angles (7,) rad with the object inserted into the nominal fixture (IK)."""
-        return self._q_target[self._check_condition(condition)].copy()
+        return self._q_target[self.check_condition(condition)].copy()
 
     def sample_offset(self, rng):
         """Draw the fixture's pose change (dx, dy, yaw) from ``rng`` (see the class and ``Scene.pose``)."""
@@ -171,7 +168,7 @@ class ArmEnv:
         fixture displacement instead of a drawn one: (2,) m (turned into a pose by the scene's
         rule, with the corner drawn from rng) or (3,) (dx, dy, yaw).
         """
-        c = self._check_condition(condition)
+        c = self.check_condition(condition)
         validate.rng("rng", rng)
         if offset is None:
             offset = self.sample_offset(rng)

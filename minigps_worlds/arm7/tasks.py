@@ -354,7 +354,7 @@ class ScriptedPath(KinematicBaseline):
 
     def __init__(self, env, condition, knots, omega=8.0, zeta=1.0):
         self.env = env
-        c = env._check_condition(condition)
+        c = env.check_condition(condition)
         goal = env.tool_target(c)
         times = np.array([k[0] for k in knots], float)
         offs = np.array([k[1] for k in knots], float)
