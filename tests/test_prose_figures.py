@@ -48,7 +48,7 @@ MAX_CODE_LINES, MAX_MARKDOWN_LINES = 40, 50
 
 # Notebooks other helpers of issue 10 are fixing in parallel (p2: 06, 07; p3: 08, 09; 10: not
 # yet assigned). The integrator removes this list once their branches are merged.
-OWNED_ELSEWHERE = {"06", "07", "08", "09", "10"}
+OWNED_ELSEWHERE = {"06", "07", "08", "09"}
 
 # ---------------------------------------------------------------------------------------------
 # the prose: what is a figure
