@@ -25,8 +25,8 @@ Six seeds and six configurations (the four above, a fixed $\\epsilon = 500$, and
 started at $\\epsilon_0 = 100$) take several minutes, too long for the chapter. They are the study
 `adaptive_ablation` (`minigps_book/studies/adaptive_ablation.py`), run by
 `python book/study.py adaptive_ablation` and stored in `results/adaptive_ablation.json`. The table
-and the figure below, and every number this chapter quotes for `FULL = True` or "six seeds", come
-from that file; the cell says when and from which source it was made. The live runs above
+and the figure below, and every number this chapter quotes for six seeds or for the last two
+configurations, come from that file; the cell says when and from which source it was made. The live runs above
 (seeds 0-2 of the first four configurations) are the study's reduced version: the cell asserts
 that each of them lies within the stored range of its task and configuration."""
 
@@ -45,7 +45,40 @@ live_runs = [{"spec": {"task": task, "config": name, "seed": seed}, "result": {"
 assert_within(live_runs, ablation, "samples", by=("task", "config"), slack=3)
 print(f"the {len(live_runs)} live runs above lie within the stored range of their task and configuration (+-3 samples)")"""
 
+TABLE1_MD = """\
+### Table I in 2D, stored: six seeds, 30 trials per cell
+
+One training run per row and 5 trials per cell cannot tell a controller that succeeds 5 times in 5
+from one that succeeds 4 or 3 times in 5: the 95 % Wilson interval of 5/5 reaches down to 0.57, and
+that of 4/5 spans 0.38 to 0.96. The study `table1_2d` (`minigps_book/studies/table1_2d.py`) trains
+every row from six seeds (0-5) and tests each controller as above, 30 trials per cell; it takes
+about two minutes, so it is run by `python book/study.py table1_2d` and stored in
+`results/table1_2d.json`. Every number below and in the rest of this chapter about more than one
+training seed of Table I comes from that file; the cell says when and from which source it was
+made, and asserts that the live seed-0 rows above lie within the stored range of their row.
+Each cell gives the successes over the six seeds with their 95 % interval, then each seed's score."""
+
+TABLE1_CODE = """\
+from minigps_book import assert_within, stored
+
+table1 = stored("table1_2d")
+print(table1.caption())
+print(table1.table())
+fig, ax = plt.subplots(figsize=(8, 4))
+table1.plot(ax)
+fig.tight_layout()
+plt.show()
+live_runs = [{"spec": {"task": name, "train_cm": k, "seed": 0},
+              "result": {f"{rho} cm": v for rho, v in zip(RADII, table[name][k])}} for name in TASKS for k in TRAIN_CM]
+for rho in RADII:
+    assert_within(live_runs, table1, f"{rho} cm", by=("task", "train_cm"), slack=1)
+print(f"the {len(live_runs)} live seed-0 rows above lie within the stored per-seed range of their row (+-1 trial)")
+print(ch06.comparisons(table1, table, TRAIN_CM, RADII))"""
+
 CELLS = [
+    {"notebook": "06_trajopt", "after": 'assert table[name][0][0] == n',
+     "cells": [("markdown", "stored-table1-text", TABLE1_MD),
+               ("code", "stored-table1", TABLE1_CODE)]},
     {"notebook": "07_adaptive", "after": 'print("3. adapting N as well',
      "cells": [("markdown", "stored-ablation-text", ABLATION_MD),
                ("code", "stored-ablation", ABLATION_CODE)]},

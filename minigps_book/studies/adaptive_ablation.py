@@ -3,7 +3,7 @@
 Samples to success: the total rollouts until the first iteration after which the learned
 controller passes 5/5 test rollouts (seeds 1000-1004); a run that has not succeeded by BUDGET
 samples is stopped and counted as unsolved (``samples`` is then the budget). The full study is the
-chapter's ``FULL = True``: six seeds, six configurations; the reduced one is what the chapter runs
+chapter's stored table: twelve seeds, six configurations; the reduced one is what the chapter runs
 live by default: seeds 0-2 of the four basic configurations.
 
 To adapt: CONFIGS are keyword arguments of ``minigps_worlds.learn`` (and so of
@@ -12,6 +12,7 @@ To adapt: CONFIGS are keyword arguments of ``minigps_worlds.learn`` (and so of
 import numpy as np
 
 from minigps_worlds import PegInSlot, RingOnPost, learn, successes
+from minigps_book.intervals import rate
 from minigps_book.studies import SOURCES_2D as SOURCES  # what the hash covers
 
 DESCRIPTION = "samples to success (5/5 test rollouts) for fixed and adaptive epsilon and N"
@@ -31,7 +32,7 @@ BASIC = list(CONFIGS)[:4]
 
 
 def specs(reduced=False):
-    seeds = range(3) if reduced else range(6)
+    seeds = range(3) if reduced else range(12)
     configs = BASIC if reduced else list(CONFIGS)
     return [{"task": task, "config": config, "seed": seed}
             for task in TASKS for config in configs for seed in seeds]
@@ -53,17 +54,18 @@ def run(spec):
 
 
 def table(result):
-    """Mean samples to success per configuration and task (unsolved runs counted as the budget)."""
-    lines = [f"{'configuration':24s}" + "".join(f"| {task + ': mean samples to success':33s}" for task in TASKS)]
+    """Mean (min-max) samples to success per configuration and task (unsolved runs counted as the
+    budget), and the runs solved within the budget with their 95 % Wilson interval."""
+    lines = [f"{'configuration':24s}" + "".join(f"| {task + ': mean (min-max) samples to success':40s}" for task in TASKS)]
     configs = [c for c in CONFIGS if result.select(config=c)]
     for config in configs:
         line = f"{config:24s}"
         for task in TASKS:
             runs = result.select(task=task, config=config)
             samples = [r["result"]["samples"] for r in runs]
-            unsolved = sum(not r["result"]["solved"] for r in runs)
-            mean = (">=" if unsolved else "  ") + f"{np.mean(samples):4.1f}"
-            line += f"| {mean} ({len(runs)} runs, {unsolved} unsolved)".ljust(35)
+            solved = sum(r["result"]["solved"] for r in runs)
+            mean = (">=" if solved < len(runs) else "  ") + f"{np.mean(samples):4.1f}"
+            line += f"| {mean} ({min(samples)}-{max(samples)}), solved {rate(solved, len(runs))}".ljust(42)
         lines.append(line.rstrip())
     return "\n".join(line.rstrip() for line in lines)
 
