@@ -21,11 +21,11 @@ import bookutils  # noqa: E402
 ABLATION_MD = """\
 ### The full ablation, stored
 
-Six seeds and six configurations (the four above, a fixed $\\epsilon = 500$, and the adaptive rule
+Twelve seeds and six configurations (the four above, a fixed $\\epsilon = 500$, and the adaptive rule
 started at $\\epsilon_0 = 100$) take several minutes, too long for the chapter. They are the study
 `adaptive_ablation` (`minigps_book/studies/adaptive_ablation.py`), run by
 `python book/study.py adaptive_ablation` and stored in `results/adaptive_ablation.json`. The table
-and the figure below, and every number this chapter quotes for six seeds or for the last two
+and the figure below, and every number this chapter quotes for twelve seeds or for the last two
 configurations, come from that file; the cell says when and from which source it was made. The live runs above
 (seeds 0-2 of the first four configurations) are the study's reduced version: the cell asserts
 that each of them lies within the stored range of its task and configuration."""
