@@ -77,3 +77,89 @@ def successes(env, policy, condition, seeds, offset=None):
     """
     return sum(bool(rollout(env, policy, condition, np.random.default_rng(s), offset=offset, frames=False)["success"])
                for s in seeds)
+
+
+# ---- the 7-DoF arm (Part II, chapter 11) -------------------------------------------------------
+# One recipe for every arm task (minigps_worlds.arm7): the Section VI cost, the inertia-scaled
+# start controller of chapter 10 (arm7.recipe.start_controller, omega 6 rad/s, noise beta 0.05 rad)
+# and the loop's settings with both adaptive rules of IV-C on (N from 5, in [3, 10]; epsilon from
+# 10 nats, adapted). Task-specific terms only where the paper has them: the shoe tree's waypoints
+# (arm7.tasks.SHOE_WAYPOINTS) and the caps' wrist spin (SPIN; its weight is a guess, not tuned).
+# Cost: the authors' code's w = 5, v = 0.05 (its l2 = 10, l1 = 0.1), alpha = 1e-5, not the paper's
+# w = v = 1: on the lego block the log term's pull with v = 1 was measured to stall on the studs.
+# Start: straight above the inserted pose, 8.5 cm (ARM_START; chapter 10's START_OFFSET comes in
+# from the side, 9.1 cm away, and on the ring the learner's nearly straight first paths then hit
+# the peg's side and slide down beside it, a local optimum of the distance cost).
+# Tuned on seeds 10 and 11 only, test rollouts seeds 7000-7115 (samples to 5/5; x = not by 45):
+#   w=v=1, side start: lego 42 (seed 10), with epsilon 100 or 300, or beta 0.02: every run x;
+#   w=5, v=0.05, side start: lego 39, 37, ring x, x; + epsilon 30 or N fixed at 5: lego x, x;
+#   w=20: lego 30, x; start (-1, 1, 8) cm: ring 29, x, lego 47, x; start above (ARM_START):
+#   ring 31, x (3/5 at 45), lego 40, x; + beta 0.03: ring 44, x.
+# None of this reaches the issue's 25 samples; minigps_book/studies/arm_tasks.py has seeds 0-2.
+
+ARM_RECIPE = Settings(iterations=8, epsilon=10.0, n_samples=5, adaptive_epsilon=True, adaptive_samples=True,
+                      n_min=3, n_max=10)
+ARM_COST = dict(final_weight=10.0, torque_weight=1e-2, velocity_weight=1e-3, w=5.0, v=0.05, alpha=1e-5)
+ARM_NOISE = dict(omega=6.0, beta=0.05)
+SPIN = dict(rate=3.1, weight=0.01, start=1.5)  # the caps: wrist roll at +3.1 rad/s (clockwise from above) from 1.5 s
+ARM_START = np.array([0.0, 0.0, 0.085])  # m: the start tool position minus its inserted one (8.5 cm)
+
+
+def arm_env(scene, **options):
+    """``arm7.ArmEnv(scene, start_offset=ARM_START, **options)``: an arm task as the recipe learns it."""
+    from .arm7 import ArmEnv
+    return ArmEnv(scene, **{"start_offset": ARM_START, **options})
+
+
+def arm_cost(env, final_weight=None, torque_weight=None, velocity_weight=None, w=None, v=None, alpha=None,
+             waypoints=None, spin=None):
+    """The Section VI cost for an arm task: a ``minigps.cost.Cost`` over (x, u).
+
+    Arguments default to ``ARM_COST``; the torque weight is per joint in units of its limit,
+    1/2 torque_weight (u_j / limit_j)^2. waypoints: ((time s, tool offset (3,) m), ...) added as
+    ``minigps.cost.waypoint`` terms (every object point offset by the tool offset: the tool keeps
+    its orientation); default: the scene's own (the shoe's ``SHOE_WAYPOINTS``), () for none.
+    spin: dict(rate, weight, start) for ``minigps.cost.wrist_spin`` from ``start`` s on; default
+    ``SPIN`` for the bottle scenes, None elsewhere (False: none).
+    """
+    p = dict(ARM_COST)
+    p.update({k: a for k, a in dict(final_weight=final_weight, torque_weight=torque_weight,
+                                    velocity_weight=velocity_weight, w=w, v=v, alpha=alpha).items() if a is not None})
+    weights = np.ones(env.T)
+    weights[-1] = _checks.positive("final_weight", p["final_weight"])
+    name = env.scene.name
+    if waypoints is None:
+        from .arm7.tasks import SHOE_WAYPOINTS
+        waypoints = SHOE_WAYPOINTS if name == "shoe" else ()
+    extra = [costs.waypoint(env.index["point_err"], np.tile(np.asarray(d, dtype=float), env.n_points),
+                            min(int(round(s / env.dt)), env.T - 1), env.T, w=p["w"], v=p["v"], alpha=p["alpha"])
+             for s, d in waypoints]
+    if spin is None:
+        spin = SPIN if name.startswith("bottle") else False
+    if spin:
+        on = (np.arange(env.T) * env.dt >= spin["start"]).astype(float)
+        extra.append(costs.wrist_spin(env.index["qdot"], spin["rate"], spin["weight"] * on))
+    limit = np.asarray(env.torque_limit, dtype=float)
+    return costs.manipulation_cost(env, weights=weights, w=p["w"], v=p["v"], alpha=p["alpha"],
+                                   velocity_weight=p["velocity_weight"],
+                                   torque_weight=_checks.positive("torque_weight", p["torque_weight"]) / limit**2,
+                                   extra=extra)
+
+
+def arm_start_controller(env, condition=0, omega=None, beta=None):
+    """The arm recipe's start controller: ``arm7.recipe.start_controller`` with ``ARM_NOISE``."""
+    from .arm7.recipe import start_controller as arm_start
+    return arm_start(env, condition, omega=ARM_NOISE["omega"] if omega is None else omega,
+                     beta=ARM_NOISE["beta"] if beta is None else beta)
+
+
+def learn_arm(env, rng, conditions=None, cost=None, callback=None, omega=None, beta=None, **options):
+    """Learn linear-Gaussian controllers for an arm task from scratch with the arm recipe.
+
+    env: an ``arm7.ArmEnv``; options: ``Settings`` fields replacing ``ARM_RECIPE``'s; cost: default
+    ``arm_cost(env)``. Returns the ``minigps.trajopt.Result``.
+    """
+    conditions = list(range(len(env.conditions))) if conditions is None else list(conditions)
+    cost = arm_cost(env) if cost is None else cost
+    init = [arm_start_controller(env, c, omega, beta) for c in conditions]
+    return train(env, cost, init, replace(ARM_RECIPE, **options), rng, conditions=conditions, callback=callback)
