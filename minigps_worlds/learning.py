@@ -35,7 +35,7 @@ def task_cost(env, final_weight=10.0, torque_weight=1e-2, velocity_weight=1e-3, 
     weights = np.ones(env.T)
     weights[-1] = _checks.positive("final_weight", final_weight)
     limit = np.asarray(env.scene.arm.torque_limit, dtype=float)
-    return costs.manipulation_cost(env, weights=weights, w=w, v=v, alpha=alpha, velocity_weight=velocity_weight,
+    return costs.manipulation_cost(env, target=target, weights=weights, w=w, v=v, alpha=alpha, velocity_weight=velocity_weight,
                                    torque_weight=_checks.positive("torque_weight", torque_weight) / limit**2)
 
 
@@ -95,6 +95,8 @@ def successes(env, policy, condition, seeds, offset=None):
 #   w=5, v=0.05, side start: lego 39, 37, ring x, x; + epsilon 30 or N fixed at 5: lego x, x;
 #   w=20: lego 30, x; start (-1, 1, 8) cm: ring 29, x, lego 47, x; start above (ARM_START):
 #   ring 31, x (3/5 at 45), lego 40, x; + beta 0.03: ring 44, x.
+#   The shoe with the waypoints as single-step minigps.cost.waypoint terms: stalled 5.7 cm off on
+#   the toe box's roof (seeds 0-2, first study); as piecewise targets (arm_cost): seed 10 4/5 at 41.
 # None of this reaches the issue's 25 samples; minigps_book/studies/arm_tasks.py has seeds 0-2.
 
 ARM_RECIPE = Settings(iterations=8, epsilon=10.0, n_samples=5, adaptive_epsilon=True, adaptive_samples=True,
@@ -131,19 +133,35 @@ def arm_cost(env, final_weight=None, torque_weight=None, velocity_weight=None, w
     if waypoints is None:
         from .arm7.tasks import SHOE_WAYPOINTS
         waypoints = SHOE_WAYPOINTS if name == "shoe" else ()
-    extra = [costs.waypoint(env.index["point_err"], np.tile(np.asarray(d, dtype=float), env.n_points),
-                            min(int(round(s / env.dt)), env.T - 1), env.T, w=p["w"], v=p["v"], alpha=p["alpha"])
-             for s, d in waypoints]
+    target = waypoint_targets(env.T, env.dt, env.n_points, waypoints)
+    extra = []
     if spin is None:
         spin = SPIN if name.startswith("bottle") else False
     if spin:
         on = (np.arange(env.T) * env.dt >= spin["start"]).astype(float)
         extra.append(costs.wrist_spin(env.index["qdot"], spin["rate"], spin["weight"] * on))
     limit = np.asarray(env.torque_limit, dtype=float)
-    return costs.manipulation_cost(env, weights=weights, w=p["w"], v=p["v"], alpha=p["alpha"],
+    return costs.manipulation_cost(env, target=target, weights=weights, w=p["w"], v=p["v"], alpha=p["alpha"],
                                    velocity_weight=p["velocity_weight"],
                                    torque_weight=_checks.positive("torque_weight", p["torque_weight"]) / limit**2,
                                    extra=extra)
+
+
+def waypoint_targets(T, dt, n_points, waypoints):
+    """The point-distance term's target offsets (T, 3 n_points) for waypoints ((time s, tool offset
+    (3,) m), ...) in time order: every step t with t dt in [previous waypoint's time, its time]
+    (from 0 for the first) gets the tool offset for each point (the tool keeps its orientation, so
+    every object point moves by it), a later waypoint's where two meet; the rest 0 (the target).
+    One waypoint step alone (``minigps.cost.waypoint``) is outweighed by the other steps' pull
+    straight to the target: that lands the shoe tree on the toe box's roof.
+    """
+    target = np.zeros((_checks.count("T", T, 1), 3 * _checks.count("n_points", n_points, 1)))
+    times, t_prev = np.arange(T) * _checks.positive("dt", dt), 0.0
+    for s, d in waypoints:
+        on = (times >= t_prev) & (times <= s)
+        target[on] = np.tile(_checks.array("waypoint offset", d, (3,)), n_points)
+        t_prev = s
+    return target
 
 
 def arm_start_controller(env, condition=0, omega=None, beta=None):

@@ -6,7 +6,7 @@ stochastic controller passes the scene's own ``env.success`` in 5/5 test rollout
 test seeds) at the first iteration that reaches 5/5, within BUDGET samples; the start controller
 passes none. The budget is 40; the stored runs asserted here used at most MARGIN fewer, so a run
 that differs by a few samples on another CPU (contact dynamics amplify rounding) still passes.
-Runtime: ~10-20 s per case on this machine (2 cores shared, loaded), ~30 s for the file.
+Runtime: ~5-10 s on this machine (2 cores shared, loaded).
 """
 import numpy as np
 import pytest
@@ -15,11 +15,12 @@ from minigps_worlds.arm7 import successes
 from minigps_worlds.learning import arm_env, arm_start_controller, learn_arm
 
 BUDGET = 40
-# (task, seed): the stored study's solved runs with a margin under the budget: the ring, seed 0
-# (23 samples there) and the airplane, seed 2 (32). The lego block's only solved run (seed 2, 38
-# samples) has too little margin to assert; the other tasks had no seed solved (see the report of
-# results/arm_tasks.json), so they are not asserted yet.
-CASES = [("ring", 0), ("airplane", 2)]
+# (task, seed): the stored study's solved runs with a margin under the budget: only the ring,
+# seed 0 (23 samples, the same in two versions of the study whose cost differed in the last bits).
+# The other solved runs used 42-54 samples (lego seed 2, lego_free seeds 0 and 1, shoe seeds 1
+# and 2); the airplane's seed 2 took 32 samples in one version and was unsolved by 50 in the other,
+# so contact makes these counts chaotic in rounding: none is asserted yet.
+CASES = [("ring", 0)]
 
 
 def _test_seeds(seed):

@@ -33,8 +33,8 @@ def test_seeds(seed):
 
 
 def specs(reduced=False):
-    if reduced:
-        return [{"task": "lego", "seed": 0}]
+    if reduced:  # the chapter's live run: one solved run of the stored study, ~10 s
+        return [{"task": "ring", "seed": 0}]
     return [{"task": task, "seed": seed} for task in TASKS for seed in SEEDS]
 
 
