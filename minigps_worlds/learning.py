@@ -35,7 +35,7 @@ def task_cost(env, final_weight=10.0, torque_weight=1e-2, velocity_weight=1e-3, 
     weights = np.ones(env.T)
     weights[-1] = _checks.positive("final_weight", final_weight)
     limit = np.asarray(env.scene.arm.torque_limit, dtype=float)
-    return costs.manipulation_cost(env, target=target, weights=weights, w=w, v=v, alpha=alpha, velocity_weight=velocity_weight,
+    return costs.manipulation_cost(env, weights=weights, w=w, v=v, alpha=alpha, velocity_weight=velocity_weight,
                                    torque_weight=_checks.positive("torque_weight", torque_weight) / limit**2)
 
 
