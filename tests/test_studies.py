@@ -105,6 +105,8 @@ def test_source_hash_covers_the_library():
     names = {p.name for p in studies.source_files(studies.load("gps_knobs"))}
     assert {"gps.py", "_gps2d.py", "gps_knobs.py", "learning.py", "planar.py"} <= names
     # a 2D study's hash does not cover the MuJoCo arm: work on the arm leaves it current
+    # nor the other studies: changing one study leaves the others current
+    assert "gps_synthetic.py" not in names and "adaptive_ablation.py" not in names
     assert not any("arm7" in p.parts for p in studies.source_files(studies.load("gps_knobs")))
 
 

@@ -22,6 +22,7 @@ import importlib
 import importlib.util
 import json
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -64,7 +65,7 @@ def load(name_or_path):
 def source_files(study):
     """The files whose content the stored hash covers: the study's ``SOURCES`` (files or folders of
     the repository; default minigps/ and minigps_worlds/), and the study's own file (for a study of
-    this package, every module of the package, shared helpers too)."""
+    this package also the package's ``__init__`` and the ``_helper.py`` modules it names)."""
     files = []
     for entry in getattr(study, "SOURCES", SOURCE_DIRS):
         path = REPO / entry
@@ -74,8 +75,13 @@ def source_files(study):
             p for p in path.rglob("*") if p.is_file() and "__pycache__" not in p.parts and p.suffix != ".pyc")
     own = Path(study.__file__).resolve()
     package = Path(__file__).resolve().parent
-    if own.parent == package:  # a study of this package: the package's modules (helpers too)
-        return files + sorted(package.glob("*.py"))
+    if own.parent == package:  # a study of this package: this module, the package's __init__, and
+        # the shared helpers (``_name.py``) the study names, not the other studies: a change to one
+        # study leaves the others' stored results current
+        text = own.read_text()
+        helpers = [p for p in sorted(package.glob("_*.py"))
+                   if p.name != "__init__.py" and re.search(rf"\b{p.stem}\b", text)]
+        return files + [package / "__init__.py", own] + helpers
     return files + [own]
 
 
