@@ -45,10 +45,122 @@ live_runs = [{"spec": {"task": task, "config": name, "seed": seed}, "result": {"
 assert_within(live_runs, ablation, "samples", by=("task", "config"), slack=3)
 print(f"the {len(live_runs)} live runs above lie within the stored range of their task and configuration (+-3 samples)")"""
 
+# ---- chapter 09: the stored GPS studies (gps_synthetic, gps_start_pose, gps_knobs)
+SEEDS_CODE = """\
+synthetic = stored("gps_synthetic")
+print(synthetic.caption())
+seeds50 = synthetic.select(n_synthetic=50)
+ch09.print_table({f"pi_theta, seed {r['spec']['seed']}": r["result"]["train_successes"] + r["result"]["test_successes"]
+                  for r in seeds50})
+s50 = synthetic.study().summary(synthetic, 50)
+pairs = 9 * s50["seeds"]
+print(f"\\npi_theta: >= 4/5 at {s50['pairs_at_least_4']} of {pairs} position-seed pairs, 5/5 at {s50['pairs_5']}")
+print(f"all {seeds50[0]['result']['trials']} trials per position of the {s50['seeds']} seeds: "
+      f"training positions {rate(*s50['train_trials'])}, test positions {rate(*s50['test_trials'])}")
+failed = [round(e, 1) for r in seeds50 for e, ok in zip(r["result"]["mean_action_final_error_cm"],
+          r["result"]["mean_action_train_successes"] + r["result"]["mean_action_test_successes"]) if not ok]
+print(f"mean action: failed at {s50['mean_action_failures']} of {pairs} position-seed pairs; "
+      f"their largest point error (cm): {failed}")
+live_runs = [{"spec": {"n_synthetic": 50, "seed": 0}, "result": ours}]
+for key in ("test_at_least_4", "train_at_least_4"):
+    assert_within(live_runs, synthetic, key, by=("n_synthetic",), slack=1)
+print("this chapter's run (seed 0) lies within the stored range of the six seeds (+-1 position at >= 4/5)")"""
+
+START_POSE_MD = """\
+### One start pose for all targets, and the paper's remedy
+
+Every target above has its own start pose, 2 cm to the left of and 7 cm above it. With one start
+pose shared by all targets, $\\mathbf{q}$ at $t = 0$ is the same for every target and the network must
+read the target from $\\mathbf{p} - \\mathbf{p}^\\star$ alone. The stored study `gps_start_pose`
+(`minigps_book/studies/gps_start_pose.py`, run by `python book/study.py gps_start_pose`) trains the
+same recipe on a smaller region, 6 x 3 cm, from one start pose 2 cm to the left of and 9 cm above
+its centre. Before giving each target its own start pose, it tries the paper's remedy for a
+controller that must work where it was not trained exactly (Section VII-B, Table I): the target
+(here the slot) is displaced at every training trial, by a planar Gaussian of standard deviation 1
+or 2 cm, and the state, as in the paper, does not show the displacement. The test is on the
+undisplaced slot, 20 trials per position."""
+
+START_POSE_CODE = """\
+start_pose = stored("gps_start_pose")
+print(start_pose.caption())
+print(start_pose.table())
+shared = ch09.environment(ch09.SHARED_HALF, shared_start=True)
+moves = [100 * np.linalg.norm(shared.start_tip(c) - shared.conditions[c]) for c in range(len(shared.conditions))]
+print(f"the tip's move from the shared start: {min(moves):.1f}-{max(moves):.1f} cm; "
+      f"from a start pose of its own: {100 * np.linalg.norm(env.start_tip(0) - env.conditions[0]):.1f} cm")
+runs = {r["spec"]["perturbation_cm"]: r["result"] for r in start_pose.runs}
+k = {p: (sum(r["test_successes_all"]), 5 * r["trials"]) for p, r in runs.items()}
+assert all(r["samples_until_within"] is None for r in runs.values())       # never all four within 0.5 cm
+assert distinguishable(*k[0.0], *k[2.0]) and k[2.0][0] < k[0.0][0]          # the perturbation made it worse"""
+
+SEEDS_DISCUSSION = """\
+Over the six seeds the stochastic policy reached at least 4/5 at 53 of the 54 position-seed pairs,
+all 53 of them 5/5 (the exception is a training position), and succeeded in 600/600 [0.99-1.00] of
+all test trials and 469/480 [0.96-0.99] of the training trials. Unlike the paper's lego policy,
+whose failures were at the training corners (the first table), ours rarely fails anywhere; the 2D
+world is kinder than the real one (no perception noise, no compliance in the gripper, exact
+repeatable resets). These intervals count every trial as independent; the trials of one seed share
+its policy, so they describe these six trained policies rather than the next training run.
+
+The mean action is worth a note. The policy that GPS trains is the *stochastic*
+$\\pi_\\theta(\\mathbf{u}|\\mathbf{x}) = \\mathcal{N}(\\mu_\\theta(\\mathbf{x}), \\Sigma_\\pi)$: the constraint matches it
+to the stochastic controllers, whose samples are what the network saw. Its mean is a different
+controller, which the training never looked at, and nothing guarantees that it works. With the
+chapter's recipe it did, at every position of every seed (the printout); without synthetic samples
+it fails far more often than the stochastic policy (section 6). Here is the stochastic policy at
+test position #1 (the centre), a target it never trained on:"""
+
+START_POSE_DISCUSSION = """\
+From one shared start pose GPS does not converge in 10 iterations: in none of the three runs were
+the four controllers within 0.5 cm of their targets at the same iteration, and the policy succeeded
+in 45/100 [0.36-0.55] of the test trials without perturbation. The paper's remedy does not help
+here; it hurts: 19/100 [0.13-0.28] of the test trials with a 1 cm perturbation during training,
+7/100 [0.03-0.14] with 2 cm. These intervals are over the trials of one training run each (seed 0),
+not over training runs, so they say that these three policies differ, not by how much the remedy
+hurts on average. That it does not help is plausible from what it is for. In the paper it makes a
+controller that already works robust to a target it does not see exactly, by training on a spread
+of targets. Here the controllers have not yet learned the longer moves from the shared start (the
+printout), and a slot that moves at every trial, unseen in the state, adds noise to the very samples
+the dynamics fits and the cost need; nor does it help the network tell the targets apart, which it
+must now do from $\\mathbf{p} - \\mathbf{p}^\\star$ alone. So the chapter gives each target its
+own start pose, as chapters 06 and 07 do."""
+
+KNOBS_MD = ""
+KNOBS_DISCUSSION = ""
+
+SYNTHETIC_CODE = """\
+print(synthetic.caption())
+print(synthetic.table())
+fig, ax = plt.subplots(figsize=(8, 4))
+synthetic.plot(ax)
+fig.tight_layout()
+plt.show()
+s0 = synthetic.study().summary(synthetic, 0)
+for name, s in (("50 synthetic + 3 real", s50), ("3 real states only", s0)):
+    print(f"{name:22s}: test positions >= 4/5 {rate(s['test_at_least_4'], 5 * s['seeds'])}, lowest {s['lowest_test_first5']}/5; "
+          f"test trials {rate(*s['test_trials'])}; final KL median {s['kl_median']:.1f} nats, worst condition "
+          f"{s['worst_condition_kl']:.0f}; mean action failed at {s['mean_action_failures']} of {9 * s['seeds']} pairs")
+assert s50["kl_median"] < s0["kl_median"]                      # a closer match with synthetic states
+assert distinguishable(*s0["test_trials"], *s50["test_trials"])  # told apart by 20 trials per position ...
+assert not distinguishable(s0["test_at_least_4"], 30, s50["test_at_least_4"], 30)   # ... not by 5"""
+
+KNOBS_CODE = """\
+knobs = stored("gps_knobs")
+print(knobs.caption())
+print(knobs.table())"""
+
+
 CELLS = [
     {"notebook": "07_adaptive", "after": 'print("3. adapting N as well',
      "cells": [("markdown", "stored-ablation-text", ABLATION_MD),
                ("code", "stored-ablation", ABLATION_CODE)]},
+    {"notebook": "09_gps", "after": "stored study of six seeds tells more",
+     "cells": [("code", "stored-seeds", SEEDS_CODE), ("markdown", "stored-seeds-discussion", SEEDS_DISCUSSION)]},
+    {"notebook": "09_gps", "after": "which is what the expectation over",
+     "cells": [("markdown", "stored-start-pose-text", START_POSE_MD), ("code", "stored-start-pose", START_POSE_CODE),
+               ("markdown", "stored-start-pose-discussion", START_POSE_DISCUSSION)]},
+    {"notebook": "09_gps", "after": "## 6. Synthetic samples",
+     "cells": [("code", "stored-synthetic", SYNTHETIC_CODE)]},
 ]
 
 
