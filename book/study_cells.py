@@ -125,8 +125,22 @@ the dynamics fits and the cost need; nor does it help the network tell the targe
 must now do from $\\mathbf{p} - \\mathbf{p}^\\star$ alone. So the chapter gives each target its
 own start pose, as chapters 06 and 07 do."""
 
-KNOBS_MD = ""
-KNOBS_DISCUSSION = ""
+KNOBS_MD = """\
+The remaining GPS knobs (`inner` alternations per dual step, the dual step `alpha`, `lam0`, and a
+tighter trust region `eps_max = 20` instead of the default $100\\epsilon_0$) are the stored study
+`gps_knobs` (`minigps_book/studies/gps_knobs.py`, run by `python book/study.py gps_knobs`): seven
+variants, seeds 0 and 1 each, tested as in section 5. The last column is the total number of samples
+after which all four controllers first ended within 0.5 cm of their targets, one entry per seed."""
+
+KNOBS_DISCUSSION = """\
+Two seeds per variant are anecdotes, not a ranking, but two things stand out. The smaller dual step,
+`alpha = 0.3`, let controllers run away from the policy (one condition ended at 506 nats), and it is
+the one variant whose success over all trials, 333/360 [0.89-0.95], is distinguishable from the
+chapter's 360/360 [0.99-1.00] (asserted): the price of disagreement rose too slowly. The tighter trust
+region, `eps_max = 20`, slowed the controllers: in one seed they were never all within 0.5 cm at the
+same iteration, in the other only after 120 samples, against 72 and 96 with the default bound. The
+other variants lie within what two seeds can tell apart; the defaults sit in a range where the
+outcome is insensitive. (The intervals count trials as independent, as in section 5.)"""
 
 SYNTHETIC_CODE = """\
 print(synthetic.caption())
@@ -147,7 +161,10 @@ assert not distinguishable(s0["test_at_least_4"], 30, s50["test_at_least_4"], 30
 KNOBS_CODE = """\
 knobs = stored("gps_knobs")
 print(knobs.caption())
-print(knobs.table())"""
+print(knobs.table())
+trials = {v: (sum(sum(r["result"]["test_successes_all"]) + sum(r["result"]["train_successes_all"]) for r in knobs.select(variant=v)),
+              sum(9 * r["result"]["trials"] for r in knobs.select(variant=v))) for v in ("this chapter", "alpha = 0.3")}
+assert distinguishable(*trials["this chapter"], *trials["alpha = 0.3"])"""
 
 
 CELLS = [
@@ -161,6 +178,9 @@ CELLS = [
                ("markdown", "stored-start-pose-discussion", START_POSE_DISCUSSION)]},
     {"notebook": "09_gps", "after": "## 6. Synthetic samples",
      "cells": [("code", "stored-synthetic", SYNTHETIC_CODE)]},
+    {"notebook": "09_gps", "after": "network trains on\n39-dimensional states.",
+     "cells": [("markdown", "stored-knobs-text", KNOBS_MD), ("code", "stored-knobs", KNOBS_CODE),
+               ("markdown", "stored-knobs-discussion", KNOBS_DISCUSSION)]},
 ]
 
 
