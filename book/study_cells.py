@@ -107,7 +107,7 @@ $\\pi_\\theta(\\mathbf{u}|\\mathbf{x}) = \\mathcal{N}(\\mu_\\theta(\\mathbf{x}),
 to the stochastic controllers, whose samples are what the network saw. Its mean is a different
 controller, which the training never looked at, and nothing guarantees that it works. With the
 chapter's recipe it did, at every position of every seed (the printout); without synthetic samples
-it fails far more often than the stochastic policy (section 6). Here is the stochastic policy at
+it failed more often than the stochastic policy (section 6). Here is the stochastic policy at
 test position #1 (the centre), a target it never trained on:"""
 
 START_POSE_DISCUSSION = """\
