@@ -48,7 +48,7 @@ MAX_CODE_LINES, MAX_MARKDOWN_LINES = 40, 50
 
 # Notebooks other helpers of issue 10 are fixing in parallel (p2: 06, 07; p3: 08, 09; 10: not
 # yet assigned). The integrator removes this list once their branches are merged.
-OWNED_ELSEWHERE = {"06", "07", "08", "09"}
+OWNED_ELSEWHERE = set()  # every chapter is held to the guard
 
 # ---------------------------------------------------------------------------------------------
 # the prose: what is a figure
