@@ -20,3 +20,4 @@ parts:
   - caption: "Part II: the 7-DoF arm"
     chapters:
       - file: 10_arm
+      - file: 11_arm_tasks

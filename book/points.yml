@@ -32,3 +32,5 @@
   policy_kl: 3
 10_arm:
   design_start_gains: 4
+11_arm_tasks:
+  waypoint_targets: 2
