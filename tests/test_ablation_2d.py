@@ -34,20 +34,12 @@ TASKS = ["peg", "ring"]
 
 
 def samples_to_success(env, seed, budget=BUDGET, **settings):
-    """Total samples when the controller first passes 5/5 test rollouts, or None if not within budget."""
-    import numpy as np
-    from minigps_worlds import learn, successes
+    """Total samples when the controller first passes 5/5 test rollouts (seeds 1000-1004), or None
+    if not within budget: chapter 07's own measurement (``minigps_book.ch07``)."""
+    from minigps_book import ch07
 
-    found = []
-
-    def callback(iteration, result):  # returning True ends the run
-        used = int(result.history.samples_used()[-1])
-        if used <= budget and successes(env, result.controllers[0], 0, TEST_SEEDS) == 5:
-            found.append(used)
-        return bool(found) or used >= budget
-
-    learn(env, np.random.default_rng(seed), iterations=budget, n_samples=3, callback=callback, **settings)
-    return found[0] if found else None
+    assert list(ch07.TEST_SEEDS) == list(TEST_SEEDS)
+    return ch07.samples_to_success(env, seed, budget, **settings)
 
 
 def ablation():
