@@ -44,12 +44,21 @@ class KinematicBaseline:
         start, top = goal + env.start_offset, goal + np.array([0.0, 0.0, above])
         s1 = _smoothstep(time / t_approach)[:, None]
         s2 = _smoothstep((time - t_approach) / t_descend)[:, None]
-        self.tool_path = np.where(time[:, None] <= t_approach, start + s1 * (top - start), top + s2 * (goal - top))
+        self._track(c, np.where(time[:, None] <= t_approach, start + s1 * (top - start), top + s2 * (goal - top)),
+                    omega, zeta)
+
+    def _track(self, c, tool_path, omega, zeta, roll=None):
+        """Joint references for ``tool_path`` (T, 3) by IK from condition c's start pose (the wrist
+        roll then moved by ``roll`` (T,) rad, if given) and the inertia-scaled PD gains."""
+        env = self.env
+        self.tool_path = tool_path
         q, qs = env.start_q(c), []
-        for p in self.tool_path:
+        for p in tool_path:
             q = env.kin.ik(p, seed=q)
             qs.append(q)
         self.q_ref = np.array(qs)
+        if roll is not None:
+            self.q_ref[:, 6] += roll
         self.qdot_ref = np.gradient(self.q_ref, env.dt, axis=0)
         self.qdot_ref[-1] = 0.0
         M = env.kin.mass_matrix(self.q_ref[-1])

@@ -366,22 +366,10 @@ class ScriptedPath(KinematicBaseline):
         s = np.where(linear[seg + 1], frac, _smoothstep(frac))[:, None]
         path = offs[seg] + s * (offs[seg + 1] - offs[seg])
         turn = turns[seg] + s[:, 0] * (turns[seg + 1] - turns[seg])
-        self.tool_path = goal + path
-        q, qs = env.start_q(c), []
-        for p in self.tool_path:
-            q = env.kin.ik(p, seed=q)
-            qs.append(q)
         # the tool's z axis is the wrist roll's axis (pointing the other way): a turn a about it
         # is the wrist roll moved by -a, the rest of the arm unchanged
-        self.q_ref = np.array(qs)
-        self.q_ref[:, 6] -= turn
         self.turn = turn
-        self.qdot_ref = np.gradient(self.q_ref, env.dt, axis=0)
-        self.qdot_ref[-1] = 0.0
-        M = env.kin.mass_matrix(self.q_ref[-1])
-        self.kp, self.kd = M * omega**2, 2 * zeta * omega * M
-        self._c = np.array([env.model.dof_damping[i] for i in env.kin.dadr])
-        self._lim = env.torque_limit
+        self._track(c, goal + path, omega, zeta, roll=-turn)
 
 
 def start_knot(env):
