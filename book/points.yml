@@ -4,19 +4,22 @@
 # check(<that name>, ...). `python book/grading.py mark` writes these into the solution
 # notebooks' cell metadata and fails if this file and the notebooks disagree.
 01_problem:
-  point_penalty: 2
-  alpha_for_inflection: 2
+  point_penalty: 3
+  alpha_for_inflection: 3
 02_lqr:
   lqr_backward: 4
+  stationary_lqr: 3
 03_linear_gaussian:
   forward_marginals: 3
-  trajectory_kl: 3
+  trajectory_kl: 4
+  max_mean_shift: 2
 04_kl_update:
-  neg_log_prob_cost: 2
+  neg_log_prob_cost: 3
   dual_search: 4
 05_dynamics:
   e_step: 2
   m_step: 3
+  moment_match: 2
   fit_with_prior: 4
 06_trajopt:
   expand_cost: 2
