@@ -81,30 +81,58 @@ def successes(env, policy, condition, seeds, offset=None):
 
 # ---- the 7-DoF arm (Part II, chapter 11) -------------------------------------------------------
 # One recipe for every arm task (minigps_worlds.arm7): the Section VI cost, the inertia-scaled
-# start controller of chapter 10 (arm7.recipe.start_controller, omega 6 rad/s, noise beta 0.05 rad)
-# and the loop's settings with both adaptive rules of IV-C on (N from 5, in [3, 10]; epsilon from
-# 10 nats, adapted). Task-specific terms only where the paper has them: the shoe tree's waypoints
-# (arm7.tasks.SHOE_WAYPOINTS) and the caps' wrist spin (SPIN; its weight is a guess, not tuned).
+# start controller of chapter 10 (arm7.recipe.start_controller, omega 6 rad/s, noise beta 0.02 rad)
+# and the loop's settings with both adaptive rules of IV-C on (N from 3, in [3, 6]; epsilon from
+# 200 nats, adapted in [0.1, 1000]). Task-specific terms only where the paper has them: the shoe
+# tree's waypoints (arm7.tasks.SHOE_WAYPOINTS) and the caps' wrist spin (SPIN).
 # Cost: the authors' code's w = 5, v = 0.05 (its l2 = 10, l1 = 0.1), alpha = 1e-5, not the paper's
 # w = v = 1: on the lego block the log term's pull with v = 1 was measured to stall on the studs.
-# Start: straight above the inserted pose, 8.5 cm (ARM_START; chapter 10's START_OFFSET comes in
+# Start: straight above the inserted pose, 6 cm (ARM_START; chapter 10's START_OFFSET comes in
 # from the side, 9.1 cm away, and on the ring the learner's nearly straight first paths then hit
 # the peg's side and slide down beside it, a local optimum of the distance cost).
-# Tuned on seeds 10 and 11 only, test rollouts seeds 7000-7115 (samples to 5/5; x = not by 45):
-#   w=v=1, side start: lego 42 (seed 10), with epsilon 100 or 300, or beta 0.02: every run x;
-#   w=5, v=0.05, side start: lego 39, 37, ring x, x; + epsilon 30 or N fixed at 5: lego x, x;
-#   w=20: lego 30, x; start (-1, 1, 8) cm: ring 29, x, lego 47, x; start above (ARM_START):
-#   ring 31, x (3/5 at 45), lego 40, x; + beta 0.03: ring 44, x.
-#   The shoe with the waypoints as single-step minigps.cost.waypoint terms: stalled 5.7 cm off on
-#   the toe box's roof (seeds 0-2, first study); as piecewise targets (arm_cost): seed 10 4/5 at 41.
-# None of this reaches the issue's 25 samples; minigps_book/studies/arm_tasks.py has seeds 0-2.
+# Tuning log (seeds >= 10 only, test rollouts seeds 7000+; samples to 5/5, x = not by 45):
+#  first session (seeds 10, 11; lego and ring): w=v=1, side start: lego 42, x; with epsilon 100
+#   or 300, or beta 0.02: every run x; w=5, v=0.05, side start: lego 39, 37, ring x, x; + epsilon
+#   30 or N fixed at 5: lego x, x; w=20: lego 30, x; start (-1, 1, 8) cm: ring 29, x, lego 47, x;
+#   start 8.5 cm above: ring 31, x, lego 40, x; + beta 0.03: ring 44, x. The shoe's waypoints as
+#   single-step minigps.cost.waypoint terms: stalled 5.7 cm off on the toe box's roof; as
+#   piecewise targets (arm_cost): 4/5 at 41.
+#  second session (6 tasks lego, ring, lego_free, lego_held, airplane, shoe x seeds 10, 11 = 12
+#   runs per setting; "solved" of 12, median with x counted as > 45):
+#   previous recipe (epsilon 10 in [0.1, 1000], N 5 in [3, 10], beta 0.05, 8.5 cm): 4 of 12,
+#     median x; every run spends 3 iterations (13-15 samples) in free space while epsilon
+#     grows 10 -> 50 -> 250 (the rule's factor of 5 at most per iteration);
+#   epsilon 100 (same bounds): 8 of 12, median 40; epsilon 300 in [0.1, 3000]: 2 of 12;
+#     eps_min 5 instead of 0.1: identical runs (never reached); final weight 50: lego x, x;
+#     + GMM prior strength 5 (and beta 0.03): 6 of 12;
+#   epsilon 100 and N 3 in [2, 6]: 6 of 12 (the approach now 8 samples, but N = 2 fits badly);
+#     + beta 0.03: 8 of 12, median 36; + epsilon 200: 7 of 12, median 31;
+#   N 3 in [3, 6] (epsilon 100, beta 0.05): 7 of 12, median 34; + beta 0.03: 7 of 12, median 42;
+#     + beta 0.03, start 6 cm: 10 of 12, median 30 (seeds 12, 13: 9 of 12); + start 5 cm: 9 of
+#     12, median 30; final weight 30: the same runs as 10 (the last step's weight changes nothing
+#     here);
+#   N 3 in [3, 6], beta 0.02, start 6 cm: 12 of 12, median 30, 4 runs over 40 (seeds 12, 13:
+#     11 of 12, median 28); beta 0.015: 10 of 12, median 34; N in [3, 4]: 12 of 12, median 30;
+#   + epsilon 200 (this recipe): 11 of 12, median 22 (seeds 10-13: 22 of 24, median 24, every
+#     solved run but one (ring, seed 13: 46) within 36; the airplane's seeds 11 and 12 x (seed
+#     11 stalled ~4 cm off from its 4th iteration on)); + eps_max 2000: 7 of 8 run, median 32 (lego 32, 24, ring
+#     40, 21 against 16, 20, 23, 21).
+#  The caps (seeds 10, 11): the old bottle never screwed (x, x): a cap more than 0.5 mm off the
+#   axis stopped on the neck's flat rim, and a fast one passed through the 1 mm collar below the
+#   engaging height; with a rounded lip and a 4 mm collar (arm7.tasks.bottle) it engages in 5/5
+#   tests but does not turn (final distance 5.5-7 mm, the thread's 4.5 mm not screwed) with the
+#   spin weight 0.01, 0.1 or 1 (from 1 s), on this recipe and on beta 0.03: the wrist roll's start
+#   noise (beta Kp, ~0.03 N m) puts a 3 rad/s spin against the PD's damping thousands of nats
+#   away from the start controller, so the KL bound lets the spin grow only slowly (measured
+#   peak roll speeds 0.1-1.6 rad/s after 9 iterations). Unsolved: the caps' samples are x.
+# minigps_book/studies/arm_tasks.py has the declared seeds 0-2 (never used above).
 
-ARM_RECIPE = Settings(iterations=8, epsilon=10.0, n_samples=5, adaptive_epsilon=True, adaptive_samples=True,
-                      n_min=3, n_max=10)
+ARM_RECIPE = Settings(iterations=8, epsilon=200.0, n_samples=3, adaptive_epsilon=True, adaptive_samples=True,
+                      n_min=3, n_max=6, eps_min=0.1, eps_max=1000.0)
 ARM_COST = dict(final_weight=10.0, torque_weight=1e-2, velocity_weight=1e-3, w=5.0, v=0.05, alpha=1e-5)
-ARM_NOISE = dict(omega=6.0, beta=0.05)
+ARM_NOISE = dict(omega=6.0, beta=0.02)
 SPIN = dict(rate=3.1, weight=0.01, start=1.5)  # the caps: wrist roll at +3.1 rad/s (clockwise from above) from 1.5 s
-ARM_START = np.array([0.0, 0.0, 0.085])  # m: the start tool position minus its inserted one (8.5 cm)
+ARM_START = np.array([0.0, 0.0, 0.06])  # m: the start tool position minus its inserted one (6 cm)
 
 
 def arm_env(scene, **options):

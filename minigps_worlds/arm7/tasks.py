@@ -281,12 +281,17 @@ class Thread:
 
 
 def bottle(pitch=3 * MM, cap_height=12 * MM, turns=1.5, neck_radius=1.3 * CM, clearance=0.5 * MM, wall=2.5 * MM,
-           friction=0.5, mass=0.02, name="bottle"):
+           friction=0.5, mass=0.02, name="bottle", lip=3 * MM,
+           collar=4 * MM):
     """A cap screwed onto a bottle: a threaded coupling engaged only once the arm brings the cap there.
 
     Bottle: a body 8 cm tall (r 3 cm), a neck of ``neck_radius`` (1.3 cm) to 10 cm. Cap (held, by
     its sides): ``cap_height`` (12 mm) tall, an 8-box wall with ``clearance`` (0.5 mm) around the
-    neck and a top. The thread is not geometry: a collar (its start, 1.5 mm proud of the neck) on
+    neck and a top. The neck ends in a rounded lip (an ellipsoid ``lip`` = 3 mm tall, the neck's
+    radius): a real bottle's rounded rim, without which a cap more than the 0.5 mm clearance off
+    the axis stops on the flat rim (measured: 3 of 5 test rollouts of a learned controller, 1.2-2.2 mm
+    off). The thread is not geometry: a collar (its start, 1.5 mm proud of the neck, ``collar`` =
+    4 mm thick: a 1 mm one let a fast cap's wall pass through it, below the engaging height) on
     which the cap's wall rests, then ``Thread`` (the run-time coupling: ``pitch`` 3 mm per turn,
     ``turns`` 1.5 turns to seated: at the wrist roll's safety limit of 3.6 rad/s two turns
     would not fit a 5 s rollout after the approach). Points: the cap's bottom centre and a point 5 cm above it on the
@@ -313,10 +318,12 @@ def bottle(pitch=3 * MM, cap_height=12 * MM, turns=1.5, neck_radius=1.3 * CM, cl
     held += _finger_pair(r_b + wall, -cap_height, 2 * CM)
     glass = 'rgba="0.3 0.6 0.4 1"'
     fix = (f'<geom name="bottle" class="fixture" type="cylinder" size="0.03 {body_h / 2:g}" pos="0 0 {body_h / 2:g}" {glass} {f}/>\n'
-           f'<geom name="neck" class="fixture" type="cylinder" size="{neck_radius:g} {(z_top - body_h) / 2:g}" '
-           f'pos="0 0 {(z_top + body_h) / 2:g}" {glass} {f}/>\n'
-           f'<geom name="collar" class="fixture" type="cylinder" size="{neck_radius + 1.5 * MM:g} 0.0005" '
-           f'pos="0 0 {z_collar - 0.5 * MM:g}" {glass} {f}/>\n'
+           f'<geom name="neck" class="fixture" type="cylinder" size="{neck_radius:g} {(z_top - lip - body_h) / 2:g}" '
+           f'pos="0 0 {(z_top - lip + body_h) / 2:g}" {glass} {f}/>\n'
+           f'<geom name="lip" class="fixture" type="ellipsoid" size="{neck_radius:g} {neck_radius:g} {lip:g}" '
+           f'pos="0 0 {z_top - lip:g}" {glass} {f}/>\n'
+           f'<geom name="collar" class="fixture" type="cylinder" size="{neck_radius + 1.5 * MM:g} {collar / 2:g}" '
+           f'pos="0 0 {z_collar - collar / 2:g}" {glass} {f}/>\n'
            f'<body name="thread" pos="0 0 {z_engage:g}" gravcomp="1">\n'
            f'<joint name="thread_slide" type="slide" axis="0 0 1" range="{-L:g} {z_top - z_engage + cap_height:g}" '
            f'armature="0.01" damping="0"/>\n'
