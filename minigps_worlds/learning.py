@@ -117,6 +117,8 @@ def successes(env, policy, condition, seeds, offset=None):
 #     solved run but one (ring, seed 13: 46) within 36; the airplane's seeds 11 and 12 x (seed
 #     11 stalled ~4 cm off from its 4th iteration on)); + eps_max 2000: 7 of 8 run, median 32 (lego 32, 24, ring
 #     40, 21 against 16, 20, 23, 21).
+#     epsilon 300: lego 32, 26, lego_free x, x, ring 22, 24 (stopped there); start 5 cm: 10 of
+#     12, median 28 (the ring 9, 6, but lego_free x, x).
 #  The caps (seeds 10, 11): the old bottle never screwed (x, x): a cap more than 0.5 mm off the
 #   axis stopped on the neck's flat rim, and a fast one passed through the 1 mm collar below the
 #   engaging height; with a rounded lip and a 4 mm collar (arm7.tasks.bottle) it engages in 5/5
