@@ -87,7 +87,8 @@ def successes(env, policy, condition, seeds, offset=None):
 # tree's waypoints (arm7.tasks.SHOE_WAYPOINTS) and the caps' wrist spin (SPIN).
 # Cost: the authors' code's w = 5, v = 0.05 (its l2 = 10, l1 = 0.1), alpha = 1e-5, not the paper's
 # w = v = 1: on the lego block the log term's pull with v = 1 was measured to stall on the studs.
-# Start: straight above the inserted pose, 6 cm (ARM_START; chapter 10's START_OFFSET comes in
+# Start: straight above the inserted pose, 8 cm (ARM_START; issue 11's rule: start poses at least
+# 8 cm from the target; chapter 10's START_OFFSET comes in
 # from the side, 9.1 cm away, and on the ring the learner's nearly straight first paths then hit
 # the peg's side and slide down beside it, a local optimum of the distance cost).
 # Tuning log (seeds >= 10 only, test rollouts seeds 7000+; samples to 5/5, x = not by 45):
@@ -113,12 +114,16 @@ def successes(env, policy, condition, seeds, offset=None):
 #     here);
 #   N 3 in [3, 6], beta 0.02, start 6 cm: 12 of 12, median 30, 4 runs over 40 (seeds 12, 13:
 #     11 of 12, median 28); beta 0.015: 10 of 12, median 34; N in [3, 4]: 12 of 12, median 30;
-#   + epsilon 200 (this recipe): 11 of 12, median 22 (seeds 10-13: 22 of 24, median 24, every
+#   + epsilon 200 (this recipe at 6 cm): 11 of 12, median 22 (seeds 10-13: 22 of 24, median 24, every
 #     solved run but one (ring, seed 13: 46) within 36; the airplane's seeds 11 and 12 x (seed
 #     11 stalled ~4 cm off from its 4th iteration on)); + eps_max 2000: 7 of 8 run, median 32 (lego 32, 24, ring
 #     40, 21 against 16, 20, 23, 21).
 #     epsilon 300: lego 32, 26, lego_free x, x, ring 22, 24 (stopped there); start 5 cm: 10 of
 #     12, median 28 (the ring 9, 6, but lego_free x, x).
+#   The start distance is the largest single lever measured, but below 8 cm it breaks issue 11's
+#   rule (start poses at least 8 cm from the target, for every scene), so the recipe starts at
+#   8 cm: 8 of 12, median 40 (airplane x, 17, lego 34, 29, lego_free 38, 43, lego_held x, x, ring
+#   28, x, shoe 46, 37); + epsilon 400: 9 of 12, median 41; + beta 0.03: lego 28, 13, ring x, x.
 #  The caps (seeds 10, 11): the old bottle never screwed (x, x): a cap more than 0.5 mm off the
 #   axis stopped on the neck's flat rim, and a fast one passed through the 1 mm collar below the
 #   engaging height; with a rounded lip and a 4 mm collar (arm7.tasks.bottle) it engages in 5/5
@@ -134,7 +139,7 @@ ARM_RECIPE = Settings(iterations=8, epsilon=200.0, n_samples=3, adaptive_epsilon
 ARM_COST = dict(final_weight=10.0, torque_weight=1e-2, velocity_weight=1e-3, w=5.0, v=0.05, alpha=1e-5)
 ARM_NOISE = dict(omega=6.0, beta=0.02)
 SPIN = dict(rate=3.1, weight=0.01, start=1.5)  # the caps: wrist roll at +3.1 rad/s (clockwise from above) from 1.5 s
-ARM_START = np.array([0.0, 0.0, 0.06])  # m: the start tool position minus its inserted one (6 cm)
+ARM_START = np.array([0.0, 0.0, 0.08])  # m: the start tool position minus its inserted one (8 cm)
 
 
 def arm_env(scene, **options):
