@@ -9,15 +9,18 @@ far, the training samples' mean final distance to the target (the paper's Fig. "
 the test successes. Wall time is split into simulation (the training rollouts' ``env.reset`` and
 ``env.step``), test rollouts, and computation (everything else: dynamics fit, prior, cost, KL
 update). For the bottle, the final controller is also tested on the second bottle (the paper's
-"trained on one pill bottle, tested on another").
+"trained on one pill bottle, tested on another"). The final controller's first test rollout is
+kept (``final``: its joint angles q (T, 7) and point errors (T, 3 P) rounded to 0.1 mrad / 0.01
+mm, its verdict, and for the caps whether the thread engaged and how far it advanced): the
+chapter draws it and measures the paper's strategies on it.
 """
 import time
 
 import numpy as np
 
 from minigps.trajopt import TrainingError
-from minigps_worlds.arm7 import successes
-from minigps_worlds.learning import arm_env, learn_arm
+from minigps_worlds.arm7 import rollout, successes
+from minigps_worlds.learning import arm_env, arm_start_controller, learn_arm
 
 DESCRIPTION = "samples to 5/5 test successes and wall time per arm task, seeds 0-2, one recipe"
 CHAPTER = "11_arm_tasks"
@@ -33,8 +36,8 @@ def test_seeds(seed):
 
 
 def specs(reduced=False):
-    if reduced:  # the chapter's live run: one solved run of the stored study, ~10 s
-        return [{"task": "ring", "seed": 0}]
+    if reduced:  # the chapter's live run: one run of the stored study, ~5-10 s
+        return [{"task": "lego", "seed": 0}]
     return [{"task": task, "seed": seed} for task in TASKS for seed in SEEDS]
 
 
@@ -88,6 +91,13 @@ def run(spec):
     out = {"solved": bool(found), "error": error, "samples": found[0] if found else None, "curve": curve,
            "wall_s": round(wall, 1), "simulation_s": round(timed.seconds, 1), "test_s": round(test_time[0], 1),
            "computation_s": round(wall - timed.seconds - test_time[0], 1)}
+    r = rollout(env, last[0] if last[0] is not None else arm_start_controller(env), 0, np.random.default_rng(seeds[0]))
+    X = r["X"]
+    out["final"] = {"seed": seeds[0], "success": bool(r["success"]),
+                    "q": np.round(X[:, env.index["q"]], 4).tolist(),
+                    "point_err": np.round(X[:, env.index["point_err"]], 5).tolist()}
+    if getattr(env, "engaged", None) is not None:
+        out["final"].update(engaged=bool(env.engaged), advance_mm=round(1e3 * env.scene.hooks.advance(env), 2))
     if spec["task"] in TRANSFER:
         other = arm_env(TRANSFER[spec["task"]])
         out["transfer"] = {"task": other.scene.name, "successes": int(successes(other, last[0], 0, seeds))}
@@ -121,6 +131,7 @@ def plot(result, ax):
             ax.plot([p["samples"] for p in c], [100 * p["distance"] for p in c], color=f"C{j}",
                     marker="o" if r["result"]["solved"] else "x", ms=3, lw=1, label=task if k == 0 else None)
     ax.axvspan(20, 25, color="gray", alpha=0.2, label="paper: 20-25 samples")
+    ax.axvline(40, color="k", ls="--", lw=1, label="issue's limit: 40")
     ax.axhline(0.5, color="k", ls=":", lw=1)
     ax.set(xlabel="samples", ylabel="mean final distance (cm)", yscale="log", title="arm tasks: stored study")
     ax.legend(fontsize=7, ncol=2)
