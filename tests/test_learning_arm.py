@@ -1,30 +1,36 @@
 """The arm recipe (``minigps_worlds.learning.learn_arm``) learns arm tasks from scratch within the
 issue's budget of 40 samples (the paper's Section VII-A: 20-25 on the real robot).
 
-One seed per task that the stored study (``results/arm_tasks.json``) shows solved with margin: the learned
-stochastic controller passes the scene's own ``env.success`` in 5/5 test rollouts (the study's
-test seeds) at the first iteration that reaches 5/5, within BUDGET samples; the start controller
-passes none. The budget is 40; the stored runs asserted here used at most MARGIN fewer, so a run
-that differs by a few samples on another CPU (contact dynamics amplify rounding) still passes.
-Runtime: ~5-10 s on this machine (2 cores shared, loaded).
+For the tasks below, one seed each that the stored study (``results/arm_tasks.json``) shows solved
+with a margin: the learned stochastic controller passes the scene's own ``env.success`` in 5/5
+test rollouts (the study's test seeds) at the first iteration that reaches 5/5, within BUDGET
+samples; the start controller passes none. The budget is 40; the stored runs asserted here used at
+least MARGIN fewer, so a run that differs by a few samples on another CPU (contact dynamics
+amplify rounding) still passes. Only two tasks run live (each ~5-10 s here); the study has all.
 """
 import numpy as np
 import pytest
 
+from minigps_book import stored
 from minigps_worlds.arm7 import successes
 from minigps_worlds.learning import arm_env, arm_start_controller, learn_arm
 
-BUDGET = 40
-# (task, seed): the stored study's solved runs with a margin under the budget: only the ring,
-# seed 0 (23 samples, the same in two versions of the study whose cost differed in the last bits).
-# The other solved runs used 42-54 samples (lego seed 2, lego_free seeds 0 and 1, shoe seeds 1
-# and 2); the airplane's seed 2 took 32 samples in one version and was unsolved by 50 in the other,
-# so contact makes these counts chaotic in rounding: none is asserted yet.
-CASES = [("ring", 0)]
+BUDGET, MARGIN = 40, 9
+# (task, seed): the ring seed 0 (21 samples in the stored study) and the shoe seed 0 (31). The
+# other runs within BUDGET - MARGIN = 31: lego seed 0 (28, chapter 11's live run), lego_free seed
+# 1 and the shoe's seeds 1 and 2 (31 each); the airplane and the bottle have none (unsolved).
+CASES = [("ring", 0), ("shoe", 0)]
 
 
 def _test_seeds(seed):
     return range(10000 + 100 * seed, 10005 + 100 * seed)
+
+
+def test_the_asserted_runs_are_stored_with_the_margin():
+    study = stored("arm_tasks")
+    for task, seed in CASES:
+        (run,) = study.select(task=task, seed=seed)
+        assert run["result"]["solved"] and run["result"]["samples"] <= BUDGET - MARGIN, (task, seed)
 
 
 @pytest.mark.parametrize("task,seed", CASES, ids=[f"{t}-seed{s}" for t, s in CASES])
