@@ -24,7 +24,7 @@ from minigps_worlds.learning import arm_env, arm_start_controller, learn_arm
 
 DESCRIPTION = "samples to 5/5 test successes and wall time per arm task, seeds 0-2, one recipe"
 CHAPTER = "11_arm_tasks"
-SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm7")
+SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm_learning.py", "minigps_worlds/arm7")
 TASKS = ("lego", "ring", "lego_free", "lego_held", "airplane", "shoe", "bottle")
 SEEDS = (0, 1, 2)
 BUDGET = 50
