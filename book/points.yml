@@ -20,16 +20,21 @@
   fit_with_prior: 4
 06_trajopt:
   expand_cost: 2
+  point_derivatives: 2
   iterate: 4
 07_adaptive:
   next_epsilon: 2
   next_sample_count: 2
+  sqrt_law_epsilon: 2
 08_neural_networks:
   backprop: 4
   weighted_loss_and_grad: 2
+  rewhiten: 2
 09_gps:
   policy_step: 4
   policy_kl: 3
+  linearize: 2
+  gps_iteration: 4
 10_arm:
   design_start_gains: 4
 11_arm_tasks:
