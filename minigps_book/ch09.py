@@ -2,6 +2,7 @@
 
 The training run and its test are those of the stored studies (``minigps_book.studies._gps2d``), so
 the chapter's live run of seed 0 is the stored studies' run of seed 0 and can be asserted against them.
+``same_gps_iteration`` compares two results of one GPS iteration (exercise 4's check).
 """
 import time
 from dataclasses import replace
@@ -18,7 +19,7 @@ from .studies._gps2d import (CENTRE, CM, HALF, ITERATIONS, SETTINGS as _CHANGES,
 
 __all__ = ["CENTRE", "CM", "HALF", "ITERATIONS", "SETTINGS", "SHARED_HALF", "SHARED_START", "TEST", "TEST_T",
            "TRAIN", "TRAIN_T", "TRIALS", "MeanAction", "TimedPolicy", "environment", "final_distance",
-           "print_table", "run_gps", "samples_until_within", "summarise"]
+           "print_table", "run_gps", "same_gps_iteration", "samples_until_within", "summarise"]
 
 SETTINGS = replace(RECIPE, **_CHANGES, n_synthetic=50)   # chapter 09's gps.train settings
 
@@ -80,3 +81,38 @@ def print_rates(counts, trials):
     names = [f"training #{j}" for j in range(1, 5)] + [f"test #{j}" for j in range(1, 6)]
     for name, k in zip(names, counts):
         print(f"  {name:12s} {rate(k, trials)}")
+
+
+def same_gps_iteration(got, want):
+    """None if two results ``(states, policy)`` of one GPS iteration agree, else what differs first.
+
+    Compared: each condition's new controller (K, k, C), lam, eta, epsilon and n_samples, and the
+    policy's Sigma_pi and mean (the ``LinearPolicy``'s A and b): exercise 4's check."""
+    from minigps import gps, trajopt
+
+    if not (isinstance(got, tuple) and len(got) == 2):
+        return f"gps_iteration must return (states, policy), got {type(got).__name__}"
+    (g_states, g_pol), (w_states, w_pol) = got, want
+    if len(g_states) != len(w_states):
+        return f"{len(g_states)} states returned, expected one per condition ({len(w_states)})"
+    if not isinstance(g_pol, gps.GaussianPolicy) or g_pol.Sigma_pi is None:
+        return "the policy returned must be a gps.GaussianPolicy with its Sigma_pi (from the policy step)"
+    pairs = []
+    for i, (g, w) in enumerate(zip(g_states, w_states)):
+        if not isinstance(g, trajopt.ConditionState):
+            return f"states[{i}] is a {type(g).__name__}, expected a trajopt.ConditionState"
+        if g.lam is None:
+            return f"states[{i}].lam is None: the dual step did not set the multipliers"
+        pairs += [(f"states[{i}].controller.{f}", getattr(g.controller, f), getattr(w.controller, f)) for f in "KkC"]
+        pairs += [(f"states[{i}].{f}", getattr(g, f), getattr(w, f)) for f in ("lam", "eta", "epsilon", "n_samples")]
+    pairs += [("policy.Sigma_pi", g_pol.Sigma_pi, w_pol.Sigma_pi)]
+    pairs += [(f"policy.mean.{f}", getattr(g_pol.mean, f, None), getattr(w_pol.mean, f)) for f in ("A", "b")]
+    for name, a, b in pairs:
+        if a is None:
+            return f"{name} is missing"
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        if a.shape != b.shape:
+            return f"{name} has shape {a.shape}, expected {b.shape}"
+        if not np.allclose(a, b, rtol=1e-6, atol=1e-8):
+            return f"{name} differs (max abs error {np.abs(a - b).max():.2g})"
+    return None
