@@ -46,7 +46,11 @@ class ArmEnv:
     hold even violent impacts under 1 mm, at ~3x the cost); start_offset: (3,) m, where the tool
     starts relative to its inserted position (same orientation, at rest): the one start recipe of
     every scene (default (-3, 3, 8) cm, 9.1 cm away); scene_options: keyword arguments for the
-    scene's builder (``scenes.lego`` / ``scenes.ring``) when ``scene`` is a name.
+    scene's builder (``scenes.lego`` / ``scenes.ring``) when ``scene`` is a name; start_position:
+    None (default: each condition starts ``start_offset`` from its own target) or (3,) m, one
+    absolute tool position (same orientation, at rest) from which every condition starts, with the
+    same joint angles (IK seeded at the mean of the conditions' inserted poses), as the robot of
+    Section VII-B did (``start_offset`` is then unused; the kinematic baseline assumes it).
 
     Attributes: dX, dU (7), T, dt, index (slices q, qdot, point_vel, point_err, prev_u), scene,
     n_points, conditions ((C, 2) m), tolerance (m), torque_limit (7,), model, data (MuJoCo),
@@ -58,7 +62,7 @@ class ArmEnv:
     INDEX_KEYS = ("q", "qdot", "point_vel", "point_err", "prev_u")
 
     def __init__(self, scene="lego", targets=None, perturbation=0.0, perturbation_mode="gaussian", T=100,
-                 dt=0.05, substeps=25, start_offset=START_OFFSET, scene_options=None):
+                 dt=0.05, substeps=25, start_offset=START_OFFSET, scene_options=None, start_position=None):
         if isinstance(scene, str):
             if scene not in SCENES:
                 raise ValueError(f"scene must be a Scene or one of {sorted(SCENES)}, got {scene!r}")
@@ -108,7 +112,16 @@ class ArmEnv:
         self._jac = np.zeros((3, self.model.nv)), np.zeros((3, self.model.nv))
         self._q_target = [self.kin.ik(self.tool_target(c)) for c in range(len(targets))]
         self._q_start = []
-        for c in range(len(targets)):
+        self.start_position = None if start_position is None else validate.array("start_position", start_position, (3,))
+        if self.start_position is not None:
+            seed = np.mean(self._q_target, axis=0)
+            try:
+                q = self.kin.ik(self.start_position, seed=self.kin.ik(np.mean([self.tool_target(c) for c in
+                                                                                range(len(targets))], axis=0), seed=seed))
+            except ValueError:
+                raise ValueError(f"start_position {self.start_position} is out of the arm's reach") from None
+            self._q_start = [q] * len(targets)
+        for c in range(len(targets) if self.start_position is None else 0):
             try:
                 self._q_start.append(self.kin.ik(self.tool_target(c) + self.start_offset, seed=self._q_target[c]))
             except ValueError:

@@ -1,0 +1,219 @@
+"""Guided policy search on the 7-DoF arm (Section V on Section VII-B's tasks): one neural-network
+policy for many fixture positions, trained from four linear-Gaussian controllers.
+
+The set-up the paper describes, in one place, for chapter 13 and its studies (and chapter 14's):
+
+- conditions: ``positions(task)`` are 9 fixture positions on the table, the 4 *training* corners of a
+  rectangle (``TRAIN`` = conditions 0-3) and 5 *test* positions inside it (``TEST`` = 4-8: the
+  centre and the four half-way points), as in Table II; ``REGION`` gives each task's rectangle
+  (lego: 12 x 12 cm, ring: 8 x 8 cm), centred on the arm's default fixture position;
+- ``task_env(task, ...)``: the ``arm7.ArmEnv`` with those 9 conditions, the arm recipe's contact
+  model, and **one start pose for all conditions** (``shared_start=True``, the robot's set-up):
+  the tool ``START_ABOVE`` above the centre's inserted pose; ``shared_start=False`` is chapter 11's
+  start, ``learning.ARM_START`` from each target (a different pose per target);
+- the policy's input ``observe``: the full state x, as in the paper (the target enters only
+  through the point errors p - p*, so the policy can tell the targets apart only by them and by
+  the joint angles); ``input_blocks(env)`` names the blocks for the sensitivity measure;
+- ``network(env, rng)``: the paper's 2 x 40 soft-rectifier network with a linear output
+  (``mlp.init``), wrapped as a ``gps.NetworkPolicy``;
+- ``settings(**changes)``: ``learning.ARM_RECIPE`` (read at call time, so a new recipe is picked
+  up) with GPS's knobs: inner 2 alternations, alpha 1, lambda_0 0.01, 50 synthetic states per
+  controller and step (V-B), ``ITERATIONS`` iterations;
+- ``run_gps(env, seed, settings=None, ...) -> trajopt.Result``: Algorithm 1 on the training
+  conditions, with the recipe's cost and start controllers; ``run_trajopt`` the same conditions by
+  trajectory optimization alone (Fig. "gpsresults"'s comparison);
+- ``test(env, policy, conditions, seeds)``: Table II's trials, ``sensitivity(policy, X, blocks)``:
+  how much the action depends on each input block.
+"""
+from dataclasses import replace
+
+import numpy as np
+
+from minigps import gps, mlp
+from minigps import validate as _checks
+
+from . import learning
+
+CM = 0.01
+CENTRE = np.array([0.60, -0.20])  # m: the arm's default fixture position (arm7.env.DEFAULT_TARGET)
+REGION = {"lego": np.array([12.0, 12.0]) * CM, "ring": np.array([8.0, 8.0]) * CM}  # full width x depth
+CORNERS = ((-1, -1), (1, -1), (-1, 1), (1, 1))
+INSIDE = ((0, 0), (0.5, 0.5), (-0.5, 0.5), (0.5, -0.5), (-0.5, -0.5))
+TRAIN, TEST = (0, 1, 2, 3), (4, 5, 6, 7, 8)
+START_ABOVE = np.array([0.0, 0.0, 0.12])  # m: the shared start, above the centre's inserted tool pose
+ITERATIONS = 12
+GPS = dict(inner=2, alpha=1.0, lam0=0.01, n_synthetic=50)  # GPS's knobs on top of the arm recipe
+NETWORK = dict(hidden=(40, 40), activation="softplus", iterations=1500, batch_size=25, lr=1e-3)
+
+
+def positions(task, region=None):
+    """The 9 fixture positions (9, 2) m: 4 training corners, then 5 test positions inside."""
+    size = REGION[task] if region is None else _checks.array("region", region, (2,))
+    half = size / 2
+    return np.array([CENTRE + half * np.array(s) for s in CORNERS + INSIDE])
+
+
+def task_env(task, shared_start=True, perturbation=0.0, region=None, **options):
+    """The arm task ``task`` ("lego" or "ring") with the 9 conditions of ``positions``.
+
+    shared_start: one start pose for every condition (the tool ``START_ABOVE`` above the centre's
+    inserted pose); False: ``learning.ARM_START`` from each target. perturbation: std (m) of the
+    fixture's Gaussian displacement at every reset (the paper's peg noise); options: ``ArmEnv``'s.
+    """
+    from .arm7 import ArmEnv
+    targets = positions(task, region)
+    if shared_start:
+        probe = learning.arm_env(task, targets=[CENTRE])
+        options = {"start_position": probe.tool_target(0) + START_ABOVE, **options}
+    return learning.arm_env(task, targets=targets, perturbation=perturbation, **options)
+
+
+observe = None  # the policy sees the whole state x (the paper's set-up); gps.GaussianPolicy's observe
+
+
+def input_blocks(env):
+    """The policy input's blocks, name -> slice of x: the joint angles, velocities, point
+    velocities, point errors (where the target enters), previous torque (``env.index``)."""
+    return {"joint angles": env.index["q"], "joint velocities": env.index["qdot"],
+            "point velocities": env.index["point_vel"], "point errors": env.index["point_err"],
+            "previous torque": env.index["prev_u"]}
+
+
+def network(env, rng, **changes):
+    """The paper's policy mean: 2 hidden layers of 40 soft-rectifier units, linear output, trained
+    by Adam at each policy step (``NETWORK``, changed by ``changes``): a ``gps.NetworkPolicy``."""
+    p = {**NETWORK, **changes}
+    net = mlp.init(env.dX, env.dU, rng, hidden=p["hidden"], activation=p["activation"])
+    return gps.NetworkPolicy(net, iterations=p["iterations"], batch_size=p["batch_size"], lr=p["lr"])
+
+
+def settings(**changes):
+    """``learning.ARM_RECIPE`` with GPS's knobs (``GPS``) and ``ITERATIONS``, changed by ``changes``."""
+    return replace(learning.ARM_RECIPE, **{"iterations": ITERATIONS, **GPS, **changes})
+
+
+def start_controllers(env, conditions=TRAIN):
+    """The arm recipe's start controller for each condition (``learning.arm_start_controller``)."""
+    return [learning.arm_start_controller(env, c) for c in conditions]
+
+
+def run_gps(env, seed, settings=None, conditions=TRAIN, policy=None, callback=None, cost=None, wrap=None):
+    """Algorithm 1 (``minigps.gps.train``) on ``conditions`` of ``env``; returns its ``trajopt.Result``
+    (``.policy`` the trained ``gps.GaussianPolicy``, ``.controllers``, ``.history``).
+
+    seed: int, the one generator for the network's weights, the samples and the minibatches;
+    settings: default ``settings()``; policy: the mean model (default ``network(env, rng)``, drawn
+    first from the generator); wrap: None or a function of the mean model returning the one to
+    train (e.g. a timing wrapper); cost: default ``learning.arm_cost(env)``.
+    """
+    rng = np.random.default_rng(seed)
+    mean = network(env, rng) if policy is None else policy
+    mean = mean if wrap is None else wrap(mean)
+    return gps.train(env, learning.arm_cost(env) if cost is None else cost, start_controllers(env, conditions),
+                     mean, globals()["settings"]() if settings is None else settings, rng,
+                     conditions=list(conditions), observe=observe, callback=callback)
+
+
+def run_trajopt(env, seed, settings=None, conditions=TRAIN, callback=None):
+    """Trajectory optimization alone (``learning.learn_arm``) on the same conditions: the Result."""
+    s = globals()["settings"]() if settings is None else settings
+    options = {k: getattr(s, k) for k in ("iterations", "epsilon", "n_samples", "adaptive_epsilon",
+                                          "adaptive_samples", "n_min", "n_max")}
+    return learning.learn_arm(env, np.random.default_rng(seed), conditions=list(conditions), callback=callback,
+                              **options)
+
+
+class MeanAction:
+    """A policy's mean action mu_theta(x) as a controller (``act(t, x, rng)``), for the mean-action trials."""
+
+    def __init__(self, policy):
+        self.policy = policy
+
+    def act(self, t, x, rng):
+        return self.policy(np.asarray(x, dtype=float)[None])[0]
+
+
+START_NOISE = 0.005  # rad: std of each start joint angle's perturbation in a test trial (~3 mm at the object)
+
+
+def trial(env, policy, condition, seed, start_noise=START_NOISE):
+    """One test trial: ``np.random.default_rng(seed)`` draws the start perturbation (N(0,
+    start_noise^2) per joint angle, the arm then at rest) and then the policy's noise (``act(t, x,
+    rng)``). Returns dict(success, distance: the largest point's final distance to its target (m),
+    X: (T, dX))."""
+    rng = np.random.default_rng(seed)
+    x = env.reset(condition, rng)
+    if start_noise:
+        q, _ = env.joint_state()
+        x = env.set_joint_state(q + _checks.positive("start_noise", start_noise) * rng.standard_normal(len(q)))
+    X = np.empty((env.T, env.dX))
+    for t in range(env.T):
+        X[t] = x
+        if t < env.T - 1:
+            x = env.step(np.asarray(policy.act(t, x, rng), dtype=float))
+    return dict(success=env.success(), distance=float(np.linalg.norm(env.actual_point_error(), axis=1).max()), X=X)
+
+
+def test(env, policy, conditions, seeds, start_noise=START_NOISE):
+    """Table II's trials: {condition: [``trial`` dicts, one per seed]}."""
+    return {int(c): [trial(env, policy, c, s, start_noise) for s in seeds] for c in conditions}
+
+
+def sensitivity(policy, X, blocks):
+    """How much the mean action depends on each input block, over states X (n, dX).
+
+    For each block b: the root-mean-square over the states of || d mu / d x_b diag(sd_b) ||_F,
+    where sd_b is the standard deviation of x_b over X (each input's spread). A policy that ignores
+    a block scores 0 there; one that reads the targets through the point errors scores high on
+    them. Returns {name: value (N m)}. policy: a ``gps.GaussianPolicy`` with an ``mlp`` network mean
+    on the full state (``observe`` None).
+    """
+    X = _checks.array("X", X, ndim=2)
+    net = policy.mean.net
+    J = mlp.jacobian(net, X)  # (n, dU, dX)
+    sd = X.std(axis=0)
+    return {name: float(np.sqrt(np.mean(np.sum((J[:, :, sl] * sd[sl]) ** 2, axis=(1, 2)))))
+            for name, sl in blocks.items()}
+
+
+TRIALS = tuple(range(20))  # Table II's trial seeds per position; the paper's 5-trial layout is the first 5
+
+
+def distance_curve(history, conditions=len(TRAIN)):
+    """Per iteration: (total samples so far (K,), the controllers' mean final distance (K, I) m),
+    the quantities of the paper's Fig. "gpsresults" (``Row.final_distance`` per condition)."""
+    d = np.asarray(history.column("final_distance"), dtype=float).reshape(-1, conditions)
+    return np.asarray(history.samples_used()), d
+
+
+def samples_until_within(history, conditions=len(TRAIN), tolerance=0.5 * CM):
+    """Total samples at the first iteration after which every controller's mean final distance is
+    below ``tolerance``; None if never."""
+    used, d = distance_curve(history, conditions)
+    hit = np.flatnonzero(d.max(axis=1) < tolerance)
+    return int(used[hit[0]]) if len(hit) else None
+
+
+def evaluate(env, policy, conditions=TRAIN + TEST, seeds=TRIALS, start_noise=START_NOISE):
+    """The test of a trained ``gps.GaussianPolicy`` (JSON-able): for each condition the stochastic
+    policy's and the mean action's trial successes (one per seed, lists of 0/1: the paper's 5-trial
+    table is the first 5) and final distances (m), where the mean action's final object points end
+    relative to the nearest *training* target (a policy that learned "a classifier per target"
+    ends there), and ``sensitivity`` over all the trials' states."""
+    out, states = {}, []
+    train_points = [env.target_points(c) for c in TRAIN]
+    for name, pi in (("stochastic", policy), ("mean", MeanAction(policy))):
+        runs = test(env, pi, conditions, seeds, start_noise)
+        out[name] = {str(c): [int(r["success"]) for r in rs] for c, rs in runs.items()}
+        out[name + "_distance"] = {str(c): [round(r["distance"], 5) for r in rs] for c, rs in runs.items()}
+        if name == "mean":
+            nearest = {}
+            for c, rs in runs.items():
+                p = np.median([r["X"][-1, env.index["point_err"]].reshape(-1, 3) for r in rs], axis=0) \
+                    + env.target_points(c)
+                nearest[str(c)] = round(float(min(np.linalg.norm(p - q, axis=1).max() for q in train_points)), 5)
+            out["mean_nearest_training_target"] = nearest
+        states += [r["X"] for rs in runs.values() for r in rs]
+    out["sensitivity"] = {k: round(v, 5) for k, v in
+                          sensitivity(policy, np.concatenate(states), input_blocks(env)).items()}
+    return out
