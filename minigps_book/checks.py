@@ -163,6 +163,19 @@ def _number(x):
         return repr(x)
 
 
+def _precise(x):
+    """A compared number with 10 significant digits, so that a near miss (expected 13571.2, got
+    13570.9) is visible; argument descriptions keep the short form of :func:`_number`."""
+    if isinstance(x, (bool, np.bool_, int, np.integer)):
+        return _number(x)
+    if isinstance(x, (complex, np.complexfloating)):
+        return f"{complex(x):.10g}"
+    try:
+        return f"{float(x):.10g}"
+    except (TypeError, ValueError):
+        return repr(x)
+
+
 def describe(value):
     """A short description of an argument: an array's shape, a model's sizes, a number."""
     if value is None or isinstance(value, (bool, np.bool_, int, float, complex, np.number)):
@@ -300,7 +313,7 @@ def _compare_arrays(got, want, path, rtol, atol):
     if np.any(got_nan & ~want_nan):
         bad = tuple(np.argwhere(got_nan & ~want_nan)[0]) if want_a.ndim else ()
         return f"{path} contains NaN (first at {path}{_at(bad)})" if want_a.ndim else \
-            f"{path} is NaN, expected {_number(want_v)}"
+            f"{path} is NaN, expected {_precise(want_v)}"
     if np.any(want_nan & ~got_nan):
         return f"{path} has numbers where NaN was expected"
     with np.errstate(invalid="ignore"):
@@ -309,9 +322,9 @@ def _compare_arrays(got, want, path, rtol, atol):
     size = f"{float(np.max(finite)):.2g}" if finite.size else "inf"
     wrong = int(np.sum(~ok))
     if want_a.ndim == 0:
-        return f"{path} is {_number(got_v)}, expected {_number(want_v)}"
+        return f"{path} is {_precise(got_v)}, expected {_precise(want_v)}"
     return (f"{path}: {wrong} of {want_a.size} entries wrong, max abs error {size}; first "
-            f"{where}: expected {_number(want_v)}, got {_number(got_v)}")
+            f"{where}: expected {_precise(want_v)}, got {_precise(got_v)}")
 
 
 def _equal(a, b):

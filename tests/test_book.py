@@ -476,7 +476,7 @@ def test_check_verdicts(capsys):
         "wrong_solve: 3 of 3 cases failed\n"
         "  kind \"random case\", 3 of 3: case 1, with A=array (3, 3), b=array (3,)\n"
         "      output[0]: 1 of 3 entries wrong, max abs error 0.25; first output[0][0]: "
-        f"expected {x[0]:.4g}, got {x[0] + 0.25:.4g}")
+        f"expected {x[0]:.10g}, got {x[0] + 0.25:.10g}")
     msg = verdict_of(capsys, crashing_solve, reference_solve, random_system, name="solve")
     lines = msg.splitlines()
     assert lines[0] == "solve: 5 of 5 cases failed" and "raised ValueError: " in lines[2]
@@ -625,6 +625,11 @@ def test_check_nested_outputs_and_cases():
     assert last(evaluate(lambda x: np.nan, lambda x: 1.0, [0], name="f")) == \
         "output is NaN, expected 1"
     assert evaluate(lambda x: 1, lambda x: 1.0, [0], name="f").passed
+    # a near miss shows its digits: .4g would print 1.357e+04 for both numbers
+    assert last(evaluate(lambda x: 13571.5, lambda x: 13571.0, [0], name="f")) == \
+        "output is 13571.5, expected 13571"
+    assert last(evaluate(lambda x: np.array([1.0, 13571.5]), lambda x: np.array([1.0, 13571.0]),
+                         [0], name="f")).endswith("first output[1]: expected 13571, got 13571.5")
 
 
 def test_check_isolates_the_calls():
