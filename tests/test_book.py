@@ -819,3 +819,21 @@ def test_html_book_builds(tmp_path):
     missing = [p for p in pages if not (html / f"{p}.html").exists()]
     assert not missing, missing
     print(f"HTML book: {len(SOLUTION_NBS)} notebook(s) in {time.perf_counter() - start:.1f} s")
+
+
+def test_ch05_reference_moment_match_is_the_mixtures_moments():
+    # chapter 05's exercise-3 reference against samples of the mixture drawn in two stages
+    from minigps_book.ch05 import reference_moment_match
+    rng = np.random.default_rng(5)
+    K, D, n = 3, 2, 400_000
+    weights = np.array([0.2, 0.5, 0.3])
+    means = rng.normal(size=(K, D)) * 3 + 5
+    A = rng.normal(size=(K, D, D))
+    covariances = A @ np.swapaxes(A, 1, 2) + 0.1 * np.eye(D)
+    mu, Sigma = reference_moment_match(weights, means, covariances)
+    which = rng.choice(K, size=n, p=weights)
+    L = np.linalg.cholesky(covariances)
+    S = means[which] + np.einsum("nij,nj->ni", L[which], rng.standard_normal((n, D)))
+    assert np.all(np.abs(S.mean(0) - mu) < 4 * np.sqrt(np.diag(Sigma) / n))
+    assert np.abs(np.cov(S.T) - Sigma).max() < 0.02 * np.abs(Sigma).max()
+    assert np.allclose(reference_moment_match(np.eye(K)[1], means, covariances)[1], covariances[1])
