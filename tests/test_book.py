@@ -476,7 +476,7 @@ def test_check_verdicts(capsys):
         "wrong_solve: 3 of 3 cases failed\n"
         "  kind \"random case\", 3 of 3: case 1, with A=array (3, 3), b=array (3,)\n"
         "      output[0]: 1 of 3 entries wrong, max abs error 0.25; first output[0][0]: "
-        f"expected {x[0]:.4g}, got {x[0] + 0.25:.4g}")
+        f"expected {x[0]:.10g}, got {x[0] + 0.25:.10g}")
     msg = verdict_of(capsys, crashing_solve, reference_solve, random_system, name="solve")
     lines = msg.splitlines()
     assert lines[0] == "solve: 5 of 5 cases failed" and "raised ValueError: " in lines[2]
@@ -625,6 +625,11 @@ def test_check_nested_outputs_and_cases():
     assert last(evaluate(lambda x: np.nan, lambda x: 1.0, [0], name="f")) == \
         "output is NaN, expected 1"
     assert evaluate(lambda x: 1, lambda x: 1.0, [0], name="f").passed
+    # a near miss shows its digits: .4g would print 1.357e+04 for both numbers
+    assert last(evaluate(lambda x: 13571.5, lambda x: 13571.0, [0], name="f")) == \
+        "output is 13571.5, expected 13571"
+    assert last(evaluate(lambda x: np.array([1.0, 13571.5]), lambda x: np.array([1.0, 13571.0]),
+                         [0], name="f")).endswith("first output[1]: expected 13571, got 13571.5")
 
 
 def test_check_isolates_the_calls():
@@ -814,3 +819,21 @@ def test_html_book_builds(tmp_path):
     missing = [p for p in pages if not (html / f"{p}.html").exists()]
     assert not missing, missing
     print(f"HTML book: {len(SOLUTION_NBS)} notebook(s) in {time.perf_counter() - start:.1f} s")
+
+
+def test_ch05_reference_moment_match_is_the_mixtures_moments():
+    # chapter 05's exercise-3 reference against samples of the mixture drawn in two stages
+    from minigps_book.ch05 import reference_moment_match
+    rng = np.random.default_rng(5)
+    K, D, n = 3, 2, 400_000
+    weights = np.array([0.2, 0.5, 0.3])
+    means = rng.normal(size=(K, D)) * 3 + 5
+    A = rng.normal(size=(K, D, D))
+    covariances = A @ np.swapaxes(A, 1, 2) + 0.1 * np.eye(D)
+    mu, Sigma = reference_moment_match(weights, means, covariances)
+    which = rng.choice(K, size=n, p=weights)
+    L = np.linalg.cholesky(covariances)
+    S = means[which] + np.einsum("nij,nj->ni", L[which], rng.standard_normal((n, D)))
+    assert np.all(np.abs(S.mean(0) - mu) < 4 * np.sqrt(np.diag(Sigma) / n))
+    assert np.abs(np.cov(S.T) - Sigma).max() < 0.02 * np.abs(Sigma).max()
+    assert np.allclose(reference_moment_match(np.eye(K)[1], means, covariances)[1], covariances[1])
