@@ -34,3 +34,5 @@
   design_start_gains: 4
 11_arm_tasks:
   waypoint_targets: 2
+12_robustness:
+  capture_offset: 2

@@ -110,13 +110,22 @@ def _fake_record():
     runs = []
     for spec in study.specs():
         radii = study.CAPTURE_OFFSETS[spec["task"]] if spec["kind"] == "capture" else (
-            study.RADII if spec["kind"] == "longer" else study.WINDOW)
+            study.RADII if spec["kind"] == "longer" else study.WINDOW[spec["task"]])
         n = study.CAPTURE_TRIALS if spec["kind"] == "capture" else study.TRIALS
-        window = {}
-        for rho in radii:
-            v = "".join("1" if b else "0" for b in g.random(n) < g.random())
-            window[study.key(rho)] = {"successes": v.count("1"), "verdicts": v, "error_mm": [0.0] * n}
+        def cells(radii, n):
+            out = {}
+            for rho in radii:
+                v = "".join("1" if b else "0" for b in g.random(n) < g.random())
+                out[study.key(rho)] = {"successes": v.count("1"), "verdicts": v, "error_mm": [0.0] * n}
+            return out
+
+        window = cells(radii, n)
         result = {"window": window, "samples": 50, **study._flat(window)}
+        if spec["kind"] == "learned" and spec["seed"] == 0:
+            for s in study.NOISE_SCALES:
+                result.update(study._flat(cells(study.EDGE[spec["task"]], n), f" noise x{s:g}"))
+        if spec["kind"] == "learned" and spec["task"] == "ring":
+            result.update(study._flat(cells(study.LOW_FRICTION_RADII, n), " at low friction"))
         runs.append({"spec": spec, "result": result, "seconds": 1.0})
     return {"study": "table1_arm", "runs": runs, "seeds": [0, 1, 2]}, runs
 
@@ -137,6 +146,11 @@ def test_cells_count_the_stored_verdicts():
                 assert study.counts_seed0(result, task, row, rho) == seed0[:5].count("1")
     text = study.table(result)
     assert text.count("kinematic baseline") == 2 and "1/5" in study.table(result, trials=5)
+    # the experiments' tables read the same record (every row of them present)
+    assert len(study.noise_rows(result).splitlines()) == 2 * (1 + len(study.TRAIN_CM))
+    assert len(study.friction_rows(result).splitlines()) == 1 + len(study.TRAIN_CM)
+    assert len(study.budget_rows(result).splitlines()) == 1 + 2 * len(study.LONGER)
+    assert all(line.endswith("distinguishable") for line in study.comparisons(result).splitlines())
 
 
 def test_the_stored_study_is_consistent_with_its_verdicts():

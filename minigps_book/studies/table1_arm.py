@@ -43,17 +43,18 @@ TASKS = ("lego", "ring")
 TRAIN_CM = (0, 1, 2)
 SEEDS = (0, 1, 2)
 RADII = (0, 1, 2, 3)                              # cm: Table I's test radii
-WINDOW = (0, 0.1, 0.25, 0.5, 0.75, 1, 1.5, 2, 2.5, 3)  # cm: the success window (contains RADII)
+WINDOW = {"lego": (0, 0.1, 0.25, 0.5, 1, 2, 3), "ring": (0, 0.25, 0.5, 0.75, 1, 1.5, 2, 3)}  # cm (contain RADII)
 TRIALS = 20
 PAPER_TRIALS = 5
 BUDGET = 50            # samples per training run (the run ends at the first iteration reaching it)
 LONGER_BUDGET = 100
+LONGER = (("lego", 0), ("lego", 2), ("ring", 2))  # the rows trained again with LONGER_BUDGET (seed 0)
 LOW_FRICTION = 0.3
-EDGE = {"lego": (0.1, 0.25), "ring": (0.25, 0.5, 0.75)}   # cm: radii where the windows end
+LOW_FRICTION_RADII = (0.75, 1)  # cm
+EDGE = {"lego": (0.1, 0.25), "ring": (0.5, 0.75)}   # cm: radii where the windows end (seed 0 only)
 NOISE_SCALES = (0, 2)  # the controller's noise standard deviation times these (1: section 4's rows)
 CAPTURE_FRICTIONS = {"ring": (1.0, 0.5, 0.3, 0.1), "lego": (0.3, 0.1)}   # ring's is 1.0, lego's 0.3
-CAPTURE_OFFSETS = {"ring": (0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.2),
-                   "lego": (0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5)}  # cm
+CAPTURE_OFFSETS = {"ring": (0, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 1.0), "lego": (0, 0.1, 0.15, 0.2, 0.3, 0.4)}  # cm
 CAPTURE_TRIALS = 10
 TEST_KEY = 12          # the first word of every test trial's seed (training uses default_rng(seed))
 
@@ -81,7 +82,7 @@ def specs(reduced=False):
     out = [{"kind": "learned", "task": t, "train_cm": k, "seed": s} for t in TASKS for k in TRAIN_CM for s in SEEDS]
     out += [{"kind": "baseline", "task": t, "seed": 0} for t in TASKS]
     out += [{"kind": "capture", "task": t, "friction": mu, "seed": 0} for t in TASKS for mu in CAPTURE_FRICTIONS[t]]
-    out += [{"kind": "longer", "task": t, "train_cm": k, "seed": 0} for t in TASKS for k in (0, 2)]
+    out += [{"kind": "longer", "task": t, "train_cm": k, "seed": 0} for t, k in LONGER]
     return out
 
 
@@ -163,17 +164,16 @@ def run(spec):
     if kind in ("learned", "longer"):
         policy, info = train(task, spec["train_cm"], spec["seed"], BUDGET if kind == "learned" else LONGER_BUDGET)
         out.update(info, train_cpu_s=round(time.process_time() - c0, 1))
-        radii = WINDOW if kind == "learned" else RADII
-        out["window"] = test(task, policy, radii)
-        if kind == "learned":
+        out["window"] = test(task, policy, WINDOW[task] if kind == "learned" else RADII)
+        if kind == "learned" and spec["seed"] == 0:
             for s in NOISE_SCALES:
                 out[f"noise x{s:g}"] = test(task, noise_scaled(policy, s), EDGE[task])
                 out.update(_flat(out[f"noise x{s:g}"], f" noise x{s:g}"))
         if kind == "learned" and task == "ring":
-            out["low_friction"] = test(task, policy, (0.5, 0.75, 1), scene_options={"friction": LOW_FRICTION})
+            out["low_friction"] = test(task, policy, LOW_FRICTION_RADII, scene_options={"friction": LOW_FRICTION})
             out.update(_flat(out["low_friction"], " at low friction"))
     elif kind == "baseline":
-        out["window"] = test(task, baseline, WINDOW)
+        out["window"] = test(task, baseline, WINDOW[task])
     elif kind == "capture":
         out["window"] = test(task, baseline, CAPTURE_OFFSETS[task], CAPTURE_TRIALS, {"friction": spec["friction"]})
     else:
@@ -269,12 +269,12 @@ def plot(result, axes):
     axes = np.atleast_1d(axes)
     for ax, task in zip(axes, TASKS):
         for j, row in enumerate(rows(task)):
-            c = [counts(result, task, row, rho) for rho in WINDOW]
+            c = [counts(result, task, row, rho) for rho in WINDOW[task]]
             p = np.array([s / n for s, n in c])
             lo, hi = np.array([wilson(s, n) for s, n in c]).T
             color = "k" if row == "baseline" else f"C{j}"
-            ax.plot(WINDOW, p, "o-", ms=3, color=color, label=f"ours: {label(row)}")
-            ax.fill_between(WINDOW, lo, hi, color=color, alpha=0.12)
+            ax.plot(WINDOW[task], p, "o-", ms=3, color=color, label=f"ours: {label(row)}")
+            ax.fill_between(WINDOW[task], lo, hi, color=color, alpha=0.12)
             ax.plot(RADII, np.array(PAPER[task][row]) / 5, "x", ms=7, mew=2, color=color, alpha=0.6)
         ax.set(title=f"{task}: success window (x: paper, 5 trials)", xlabel="test perturbation radius (cm)",
                ylabel="success rate", xticks=RADII, ylim=(-0.05, 1.05))
@@ -329,7 +329,7 @@ def comparisons(result):
     from minigps_book.intervals import distinguishable, rate
     lines = []
     for task in TASKS:
-        for rho in WINDOW:
+        for rho in WINDOW[task]:
             c = {k: counts(result, task, k, rho) for k in TRAIN_CM}
             if all(s == 0 for s, _ in c.values()) or rho == 0 and all(s == n for s, n in c.values()):
                 continue
@@ -343,7 +343,7 @@ def friction_rows(result):
     """The ring's learned controllers on the scene's ring (friction 1.0) and on a ring of
     LOW_FRICTION, per training row, pooled over seeds."""
     from minigps_book.intervals import rate
-    radii = (0.5, 0.75, 1)
+    radii = LOW_FRICTION_RADII
     lines = [f"{'ring, trained':14s}" + "".join(f"{key(r) + ' (mu 1.0 / ' + f'{LOW_FRICTION:g})':>40s}" for r in radii)]
     for k in TRAIN_CM:
         lines.append(f"{k} cm{'':10s}" + "".join(
@@ -352,14 +352,31 @@ def friction_rows(result):
     return "\n".join(lines)
 
 
+def _seed0(result, task, row, kind="learned"):
+    return [x for x in _runs(result, task, row, kind) if x["spec"]["seed"] == 0][0]["result"]
+
+
 def budget_rows(result):
     """Seed 0's rows trained with BUDGET and with LONGER_BUDGET samples, 20 trials per cell."""
     from minigps_book.intervals import rate
-    lines = [f"{'row (seed 0)':22s}" + "".join(f"{key(r):>19s}" for r in RADII) + "   samples"]
+    lines = [f"{'row (seed 0)':24s}" + "".join(f"{key(r):>19s}" for r in RADII) + "   samples"]
+    for task, k in LONGER:
+        for kind in ("learned", "longer"):
+            r = _seed0(result, task, k, kind)
+            lines.append(f"{task} {k} cm, {'budget' if kind == 'learned' else 'longer'} {'':7s}"
+                         + "".join(rate(r[key(rho)], TRIALS).rjust(19) for rho in RADII) + f"   {r['samples']}")
+    return "\n".join(lines)
+
+
+def noise_rows(result):
+    """Seed 0's learned controllers at the window's edge with their noise scaled by 0 (the mean),
+    1 (as learned: the window) and 2, 20 trials per cell."""
+    from minigps_book.intervals import rate
+    lines = []
     for task in TASKS:
-        for k in (0, 2):
-            for kind in ("learned", "longer"):
-                r = [x for x in _runs(result, task, k, kind) if x["spec"]["seed"] == 0][0]["result"]
-                lines.append(f"{task} {k} cm, {kind:8s}   " + "".join(rate(r[key(rho)], TRIALS).rjust(19) for rho in RADII)
-                             + f"   {r['samples']}")
+        lines.append(f"{task} (seed 0), noise x  " + "".join(f"{'0 / 1 / 2 at ' + key(r):>57s}" for r in EDGE[task]))
+        for k in TRAIN_CM:
+            r = _seed0(result, task, k)
+            cells = [rate(r[key(rho) + suffix], TRIALS) for rho in EDGE[task] for suffix in (" noise x0", "", " noise x2")]
+            lines.append(f"  trained {k} cm{'':7s}" + "".join(c.rjust(19) for c in cells))
     return "\n".join(lines)
