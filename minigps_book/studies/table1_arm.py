@@ -43,12 +43,12 @@ TASKS = ("lego", "ring")
 TRAIN_CM = (0, 1, 2)
 SEEDS = (0, 1, 2)
 RADII = (0, 1, 2, 3)                              # cm: Table I's test radii
-WINDOW = {"lego": (0, 0.1, 0.25, 0.5, 1, 2, 3), "ring": (0, 0.25, 0.5, 0.75, 1, 1.5, 2, 3)}  # cm (contain RADII)
+WINDOW = {"lego": (0, 0.1, 0.25, 1, 2, 3), "ring": (0, 0.25, 0.5, 0.75, 1, 2, 3)}  # cm (contain RADII)
 TRIALS = 20
 PAPER_TRIALS = 5
-BUDGET = 50            # samples per training run (the run ends at the first iteration reaching it)
-LONGER_BUDGET = 100
-LONGER = (("lego", 0), ("lego", 2), ("ring", 2))  # the rows trained again with LONGER_BUDGET (seed 0)
+BUDGET = 40            # samples per training run (the run ends at the first iteration reaching it)
+LONGER_BUDGET = 80
+LONGER = (("lego", 2), ("ring", 2))  # the rows trained again with LONGER_BUDGET (seed 0)
 LOW_FRICTION = 0.3
 LOW_FRICTION_RADII = (0.75, 1)  # cm
 EDGE = {"lego": (0.1, 0.25), "ring": (0.5, 0.75)}   # cm: radii where the windows end (seed 0 only)
@@ -222,11 +222,11 @@ def paper_layout(cells, title="ours"):
     for task in TASKS:
         name = {"lego": "lego block", "ring": "ring on peg"}[task]
         w = max(len(c) for row in cells[task].values() for c in row) + 2
-        lines.append(f"{name:20s}| {title}: test perturbation".ljust(21 + 4 * w) + " | paper")
-        lines.append(f"{'training perturbation':20s}|" + "".join(key(r).rjust(w) for r in RADII)
+        lines.append(f"{name}: test perturbation; {title} | the paper's Table I")
+        lines.append(f"{'training perturbation':22s}|" + "".join(key(r).rjust(w) for r in RADII)
                      + " | " + " ".join(f"{key(r):>4s}" for r in RADII))
         for row in rows(task):
-            lines.append(f"{label(row):20s}|" + "".join(c.rjust(w) for c in cells[task][row]) + " | "
+            lines.append(f"{label(row):22s}|" + "".join(c.rjust(w) for c in cells[task][row]) + " | "
                          + " ".join(f"{p}/5".rjust(4) for p in PAPER[task][row]))
         lines.append("")
     return "\n".join(lines).rstrip()
