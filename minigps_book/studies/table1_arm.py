@@ -38,7 +38,7 @@ from minigps_worlds.learning import arm_env, learn_arm
 
 DESCRIPTION = "Table I on the arm: lego and ring, trained with 0/1/2 cm, tested at 0-3 cm, 20 trials, 3 seeds"
 CHAPTER = "12_robustness"
-SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm7")
+SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm_learning.py", "minigps_worlds/arm7")
 TASKS = ("lego", "ring")
 TRAIN_CM = (0, 1, 2)
 SEEDS = (0, 1, 2)
