@@ -41,7 +41,7 @@ CORNERS = ((-1, -1), (1, -1), (-1, 1), (1, 1))
 INSIDE = ((0, 0), (0.5, 0.5), (-0.5, 0.5), (0.5, -0.5), (-0.5, -0.5))
 TRAIN, TEST = (0, 1, 2, 3), (4, 5, 6, 7, 8)
 START_ABOVE = np.array([0.0, 0.0, 0.12])  # m: the shared start, above the centre's inserted tool pose
-ITERATIONS = 12
+ITERATIONS = 15
 GPS = dict(inner=2, alpha=1.0, lam0=0.01, n_synthetic=50)  # GPS's knobs on top of the arm recipe
 NETWORK = dict(hidden=(40, 40), activation="softplus", iterations=1500, batch_size=25, lr=1e-3)
 

@@ -13,99 +13,34 @@ settings with GPS's knobs, the paper's 2 x 40 soft-rectifier network. Methods:
   Gaussian of that std per axis (the paper's remedy on the ring); the test is unperturbed.
 - ``trajopt``: trajectory optimization alone on the same corners and settings (the comparison of
   Fig. "gpsresults"); each controller tested at its own corner with the same 20 trials.
-- ``centre``: one linear-Gaussian controller learned at the centre (condition 4) by trajectory
-  optimization, tested at all 9 positions: it fails at the corners (the region needs a policy).
-- ``short``: a 6-iteration GPS run tested with the first 5 trials at the test positions, seeds
-  0-2 (the chapter runs seed 0 live and asserts it against these).
+- ``centre`` (lego): one linear-Gaussian controller learned at the centre (condition 4) by
+  trajectory optimization, tested at all 9 positions: it fails at the corners (the region needs a policy).
+- ``short`` (lego): a 6-iteration GPS run tested with the first 5 trials at the test positions,
+  seeds 0 and 1 (the chapter runs seed 0 live and asserts it against these).
+One seed per configuration (each GPS run is about a minute of CPU, its test another 20 s; the
+machine is shared): the 20 trials per position measure the policy, not the spread over seeds.
 Start: one per target (``shared_start`` False; chapter 11's recipe start, 8.5 cm above each
 target): the shared start of the paper is ``gps_arm_start``.
 """
-import time
-
 import numpy as np
 
 from minigps_worlds import arm_policy as ap
+from minigps_book.studies._gps_arm import SHORT_ITERATIONS, run  # noqa: F401  (the runs)
 
 DESCRIPTION = "GPS on the arm: Table II (20 trials per position), learning curves against trajectory optimization"
 CHAPTER = "13_arm_policies"
 SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm7", "minigps_worlds/arm_policy.py")
-SHORT_ITERATIONS = 6
 
 
 def specs(reduced=False):
-    short = [{"task": "lego", "method": "short", "perturbation_cm": 0.0, "seed": s} for s in (0, 1, 2)]
+    short = [{"task": "lego", "method": "short", "perturbation_cm": 0.0, "seed": s} for s in (0, 1)]
     if reduced:
         return short[:1]
-    runs = [{"task": t, "method": "gps", "perturbation_cm": p, "seed": s}
-            for t, p in (("lego", 0.0), ("ring", 0.0), ("ring", 1.0)) for s in (0, 1)]
-    runs += [{"task": t, "method": m, "perturbation_cm": 0.0, "seed": 0}
-             for t in ("lego", "ring") for m in ("trajopt", "centre")]
+    runs = [{"task": t, "method": "gps", "perturbation_cm": p, "seed": 0}
+            for t, p in (("lego", 0.0), ("ring", 0.0), ("ring", 1.0))]
+    runs += [{"task": t, "method": "trajopt", "perturbation_cm": 0.0, "seed": 0} for t in ("lego", "ring")]
+    runs += [{"task": "lego", "method": "centre", "perturbation_cm": 0.0, "seed": 0}]
     return runs + short
-
-
-class _Timed:
-    """A policy mean model whose ``fit`` adds its process time to clock["network"]."""
-
-    def __init__(self, inner, clock):
-        self.inner, self.clock = inner, clock
-
-    def __call__(self, X):
-        return self.inner(X)
-
-    def fit(self, X, U, W, rng):
-        t0 = time.process_time()
-        new = self.inner.fit(X, U, W, rng)
-        self.clock["network"] += time.process_time() - t0
-        return _Timed(new, self.clock)
-
-    @property
-    def net(self):
-        return self.inner.net
-
-
-def _curve(history):
-    used, d = ap.distance_curve(history)
-    return {"samples": [int(n) for n in used], "distance": [[round(float(v), 5) for v in row] for row in d]}
-
-
-def run(spec):
-    task, method, seed = spec["task"], spec["method"], spec["seed"]
-    env = ap.task_env(task, shared_start=False, perturbation=spec["perturbation_cm"] * ap.CM)
-    test_env = ap.task_env(task, shared_start=False)
-    t0 = time.process_time()
-    if method in ("gps", "short"):
-        clock = {"network": 0.0}
-        iterations = ap.ITERATIONS if method == "gps" else SHORT_ITERATIONS
-        result = ap.run_gps(env, seed, ap.settings(iterations=iterations), wrap=lambda m: _Timed(m, clock))
-        train_s = time.process_time() - t0
-        out = {**_curve(result.history), "train_s": round(train_s, 1), "network_s": round(clock["network"], 1),
-               "samples_until_within": ap.samples_until_within(result.history),
-               "policy_kl": [round(float(v), 3) for v in result.history.column("policy_kl")]}
-        if method == "short":
-            ok = ap.evaluate(test_env, result.policy, ap.TEST, ap.TRIALS[:5])
-            out["test_successes_5"] = int(sum(sum(v) for v in ok["stochastic"].values()))
-            out["test_mean_successes_5"] = int(sum(sum(v) for v in ok["mean"].values()))
-        else:
-            out.update(ap.evaluate(test_env, result.policy))
-        out["test_s"] = round(time.process_time() - t0 - train_s, 1)
-        return out
-    conditions = ap.TRAIN if method == "trajopt" else (ap.TEST[0],)
-    result = ap.run_trajopt(env, seed, conditions=conditions)
-    train_s = time.process_time() - t0
-    out = {"train_s": round(train_s, 1), "samples_until_within": ap.samples_until_within(result.history,
-                                                                                        len(conditions))}
-    used, d = ap.distance_curve(result.history, len(conditions))
-    out.update(samples=[int(n) for n in used], distance=[[round(float(v), 5) for v in row] for row in d])
-    if method == "trajopt":
-        tests = {str(c): [int(r["success"]) for r in ap.test(test_env, k, [c], ap.TRIALS)[c]]
-                 for c, k in zip(ap.TRAIN, result.controllers)}
-    else:
-        runs = ap.test(test_env, result.controllers[0], ap.TRAIN + ap.TEST, ap.TRIALS)
-        tests = {str(c): [int(r["success"]) for r in rs] for c, rs in runs.items()}
-        out["distance_at"] = {str(c): round(float(np.median([r["distance"] for r in rs])), 5) for c, rs in runs.items()}
-    out["stochastic"] = tests
-    out["test_s"] = round(time.process_time() - t0 - train_s, 1)
-    return out
 
 
 def table(result):

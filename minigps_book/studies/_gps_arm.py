@@ -1,0 +1,80 @@
+"""Shared by the chapter 13 studies (``gps_arm``, ``gps_arm_start``): one run on the arm and its
+test, public APIs only (``minigps_worlds.arm_policy``). A spec: task ("lego" | "ring"), method
+("gps" | "short" | "trajopt" | "centre"), perturbation_cm (training fixture noise), start ("own": one
+start per target, "shared": the paper's one start pose), seed. See ``gps_arm``'s docstring.
+"""
+import time
+
+import numpy as np
+
+from minigps_worlds import arm_policy as ap
+
+SHORT_ITERATIONS = 6
+
+
+class _Timed:
+    """A policy mean model whose ``fit`` adds its process time to clock["network"]."""
+
+    def __init__(self, inner, clock):
+        self.inner, self.clock = inner, clock
+
+    def __call__(self, X):
+        return self.inner(X)
+
+    def fit(self, X, U, W, rng):
+        t0 = time.process_time()
+        new = self.inner.fit(X, U, W, rng)
+        self.clock["network"] += time.process_time() - t0
+        return _Timed(new, self.clock)
+
+    @property
+    def net(self):
+        return self.inner.net
+
+
+def _curve(history):
+    used, d = ap.distance_curve(history)
+    return {"samples": [int(n) for n in used], "distance": [[round(float(v), 5) for v in row] for row in d]}
+
+
+def run(spec):
+    task, method, seed = spec["task"], spec["method"], spec["seed"]
+    shared = spec.get("start", "own") == "shared"
+    env = ap.task_env(task, shared_start=shared, perturbation=spec["perturbation_cm"] * ap.CM)
+    test_env = ap.task_env(task, shared_start=shared)
+    t0 = time.process_time()
+    if method in ("gps", "short"):
+        clock = {"network": 0.0}
+        iterations = ap.ITERATIONS if method == "gps" else SHORT_ITERATIONS
+        result = ap.run_gps(env, seed, ap.settings(iterations=iterations), wrap=lambda m: _Timed(m, clock))
+        train_s = time.process_time() - t0
+        out = {**_curve(result.history), "train_s": round(train_s, 1), "network_s": round(clock["network"], 1),
+               "samples_until_within": ap.samples_until_within(result.history),
+               "policy_kl": [round(float(v), 3) for v in result.history.column("policy_kl")]}
+        if method == "short":
+            ok = ap.evaluate(test_env, result.policy, ap.TEST, ap.TRIALS[:5])
+            out["test_successes_5"] = int(sum(sum(v) for v in ok["stochastic"].values()))
+            out["test_mean_successes_5"] = int(sum(sum(v) for v in ok["mean"].values()))
+        else:
+            out.update(ap.evaluate(test_env, result.policy))
+        out["test_s"] = round(time.process_time() - t0 - train_s, 1)
+        return out
+    conditions = ap.TRAIN if method == "trajopt" else (ap.TEST[0],)
+    result = ap.run_trajopt(env, seed, conditions=conditions)
+    train_s = time.process_time() - t0
+    out = {"train_s": round(train_s, 1), "samples_until_within": ap.samples_until_within(result.history,
+                                                                                        len(conditions))}
+    used, d = ap.distance_curve(result.history, len(conditions))
+    out.update(samples=[int(n) for n in used], distance=[[round(float(v), 5) for v in row] for row in d])
+    if method == "trajopt":
+        tests = {str(c): [int(r["success"]) for r in ap.test(test_env, k, [c], ap.TRIALS)[c]]
+                 for c, k in zip(ap.TRAIN, result.controllers)}
+    else:
+        runs = ap.test(test_env, result.controllers[0], ap.TRAIN + ap.TEST, ap.TRIALS)
+        tests = {str(c): [int(r["success"]) for r in rs] for c, rs in runs.items()}
+        out["distance_at"] = {str(c): round(float(np.median([r["distance"] for r in rs])), 5) for c, rs in runs.items()}
+    out["stochastic"] = tests
+    out["test_s"] = round(time.process_time() - t0 - train_s, 1)
+    return out
+
+
