@@ -34,3 +34,5 @@
   design_start_gains: 4
 11_arm_tasks:
   waypoint_targets: 2
+13_arm_policies:
+  block_sensitivity: 3
