@@ -25,7 +25,7 @@ The set-up the paper describes, in one place, for chapter 13 and its studies (an
 - ``test(env, policy, conditions, seeds)``: Table II's trials, ``sensitivity(policy, X, blocks)``:
   how much the action depends on each input block.
 """
-from dataclasses import replace
+from dataclasses import fields, replace
 
 import numpy as np
 
@@ -117,8 +117,7 @@ def run_gps(env, seed, settings=None, conditions=TRAIN, policy=None, callback=No
 def run_trajopt(env, seed, settings=None, conditions=TRAIN, callback=None):
     """Trajectory optimization alone (``learning.learn_arm``) on the same conditions: the Result."""
     s = globals()["settings"]() if settings is None else settings
-    options = {k: getattr(s, k) for k in ("iterations", "epsilon", "n_samples", "adaptive_epsilon",
-                                          "adaptive_samples", "n_min", "n_max")}
+    options = {f.name: getattr(s, f.name) for f in fields(s) if f.name not in GPS}  # every loop knob
     return learning.learn_arm(env, np.random.default_rng(seed), conditions=list(conditions), callback=callback,
                               **options)
 
