@@ -19,7 +19,7 @@ settings with GPS's knobs, the paper's 2 x 40 soft-rectifier network. Methods:
   seeds 0 and 1 (the chapter runs seed 0 live and asserts it against these).
 One seed per configuration (each GPS run is about a minute of CPU, its test another 20 s; the
 machine is shared): the 20 trials per position measure the policy, not the spread over seeds.
-Start: one per target (``shared_start`` False; chapter 11's recipe start, 8.5 cm above each
+Start: one per target (``shared_start`` False; chapter 11's recipe start, 8 cm above each
 target): the shared start of the paper is ``gps_arm_start``.
 """
 import numpy as np
@@ -29,7 +29,7 @@ from minigps_book.studies._gps_arm import SHORT_ITERATIONS, run  # noqa: F401  (
 
 DESCRIPTION = "GPS on the arm: Table II (20 trials per position), learning curves against trajectory optimization"
 CHAPTER = "13_arm_policies"
-SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm7", "minigps_worlds/arm_policy.py")
+SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm_learning.py", "minigps_worlds/arm7", "minigps_worlds/arm_policy.py")
 
 
 def specs(reduced=False):

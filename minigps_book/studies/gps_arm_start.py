@@ -3,14 +3,14 @@
 The same runs as ``gps_arm`` (``_gps_arm.run``: GPS and trajectory optimization alone on the 4
 training corners, the GPS policy tested with 20 trials at all 9 positions) but every condition
 starts from one pose, the tool ``arm_policy.START_ABOVE`` above the centre's inserted pose
-(``task_env(shared_start=True)``), instead of 8.5 cm above its own target. The lego block, seed 0 (the ring from above its centre is chapter 11's failure mode: side approaches
+(``task_env(shared_start=True)``), instead of 8 cm above its own target. The lego block, seed 0 (the ring from above its centre is chapter 11's failure mode: side approaches
 slide down beside the peg).
 """
 from minigps_book.studies._gps_arm import run  # noqa: F401  (the runs)
 
 DESCRIPTION = "GPS and trajectory optimization on the arm from one shared start pose"
 CHAPTER = "13_arm_policies"
-SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm7", "minigps_worlds/arm_policy.py")
+SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm_learning.py", "minigps_worlds/arm7", "minigps_worlds/arm_policy.py")
 
 
 def specs(reduced=False):
