@@ -22,3 +22,4 @@ parts:
       - file: 10_arm
       - file: 11_arm_tasks
       - file: 12_robustness
+      - file: 13_arm_policies

@@ -44,3 +44,5 @@
   waypoint_targets: 2
 12_robustness:
   capture_offset: 2
+13_arm_policies:
+  block_sensitivity: 3

@@ -25,7 +25,7 @@ The set-up the paper describes, in one place, for chapter 13 and its studies (an
 - ``test(env, policy, conditions, seeds)``: Table II's trials, ``sensitivity(policy, X, blocks)``:
   how much the action depends on each input block.
 """
-from dataclasses import replace
+from dataclasses import fields, replace
 
 import numpy as np
 
@@ -41,7 +41,7 @@ CORNERS = ((-1, -1), (1, -1), (-1, 1), (1, 1))
 INSIDE = ((0, 0), (0.5, 0.5), (-0.5, 0.5), (0.5, -0.5), (-0.5, -0.5))
 TRAIN, TEST = (0, 1, 2, 3), (4, 5, 6, 7, 8)
 START_ABOVE = np.array([0.0, 0.0, 0.12])  # m: the shared start, above the centre's inserted tool pose
-ITERATIONS = 12
+ITERATIONS = 15
 GPS = dict(inner=2, alpha=1.0, lam0=0.01, n_synthetic=50)  # GPS's knobs on top of the arm recipe
 NETWORK = dict(hidden=(40, 40), activation="softplus", iterations=1500, batch_size=25, lr=1e-3)
 
@@ -117,8 +117,7 @@ def run_gps(env, seed, settings=None, conditions=TRAIN, policy=None, callback=No
 def run_trajopt(env, seed, settings=None, conditions=TRAIN, callback=None):
     """Trajectory optimization alone (``learning.learn_arm``) on the same conditions: the Result."""
     s = globals()["settings"]() if settings is None else settings
-    options = {k: getattr(s, k) for k in ("iterations", "epsilon", "n_samples", "adaptive_epsilon",
-                                          "adaptive_samples", "n_min", "n_max")}
+    options = {f.name: getattr(s, f.name) for f in fields(s) if f.name not in GPS}  # every loop knob
     return learning.learn_arm(env, np.random.default_rng(seed), conditions=list(conditions), callback=callback,
                               **options)
 
