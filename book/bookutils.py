@@ -23,6 +23,7 @@ NOTEBOOK_NAME = re.compile(r"^(\d\d)_[A-Za-z0-9_]+\.ipynb$")
 BEGIN = re.compile(r"^([ \t]*)### BEGIN SOLUTION[ \t]*$")
 END = re.compile(r"^[ \t]*### END SOLUTION[ \t]*$")
 STUB = ("# YOUR CODE HERE", "raise NotImplementedError()")
+TEXT_STUB = "YOUR ANSWER HERE"  # a written answer's region in a chapter (nbgrader's text stub)
 
 # Parts of the book by chapter number; the front matter (notation) comes first.
 PARTS = [
@@ -99,9 +100,10 @@ def solution_regions(source):
     return regions
 
 
-def strip_solutions(source):
+def strip_solutions(source, text=False):
     """Replace each solution region (markers included) by the stub, keeping the BEGIN line's
-    indentation. Returns (new_source, number_of_regions)."""
+    indentation: the code stub, or with ``text`` (a markdown cell's written answer) TEXT_STUB.
+    Returns (new_source, number_of_regions)."""
     regions = solution_regions(source)
     if not regions:
         return source, 0
@@ -110,7 +112,8 @@ def strip_solutions(source):
     for begin, end, indent in regions:
         out.extend(lines[pos:begin])
         newline = "\n" if lines[end].endswith("\n") else ""
-        out.append(f"{indent}{STUB[0]}\n{indent}{STUB[1]}{newline}")
+        stub = f"{indent}{TEXT_STUB}" if text else f"{indent}{STUB[0]}\n{indent}{STUB[1]}"
+        out.append(stub + newline)
         pos = end + 1
     out.extend(lines[pos:])
     return "".join(out), len(regions)
@@ -118,16 +121,17 @@ def strip_solutions(source):
 
 def make_chapter(solution_nb):
     """The student version of a solution notebook: a deep copy whose code cells have their
-    solution regions replaced by stubs. Everything else (outputs, notebook and cell metadata such
+    solution regions replaced by stubs, and whose markdown cells have their written answers'
+    regions (an answer graded by hand, book/grading.py) replaced by TEXT_STUB. Everything else (outputs, notebook and cell metadata such
     as nbgrader's, ids) is kept, and the notebook's metadata gets ``minigps.sources_sha256``, the
     hash of the generated sources (see :func:`sources_hash`), so that a later run can tell a
     chapter it generated from one somebody edited."""
     nb = copy.deepcopy(solution_nb)
     for index, cell in enumerate(nb.cells):
-        if cell.cell_type != "code":
+        if cell.cell_type not in ("code", "markdown"):
             continue
         try:
-            cell.source, _ = strip_solutions(cell.source)
+            cell.source, _ = strip_solutions(cell.source, text=cell.cell_type == "markdown")
         except SolutionMarkerError as exc:
             raise SolutionMarkerError(f"cell {index + 1}: {exc}") from None
     stamp(nb)
@@ -279,6 +283,12 @@ def hygiene_problems(nb, role):
     code = [c for c in cells if c.cell_type == "code"]
     regions = 0
     for number, cell in enumerate(cells, start=1):
+        if cell.cell_type == "markdown" and role == "chapter":
+            try:
+                if solution_regions(cell.source):
+                    problems.append(f"cell {number}: a written answer's solution markers left in a chapter")
+            except SolutionMarkerError as exc:
+                problems.append(f"cell {number}: {exc}")
         if cell.cell_type != "code":
             continue
         where = f"cell {number}"

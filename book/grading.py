@@ -18,6 +18,14 @@ book/INSTRUCTORS.md is the step-by-step workflow. What this module decides:
   with this course configuration keeps the stored outputs (nbgrader would clear them; the chapters
   keep them) and matches only whole ``### BEGIN SOLUTION`` lines, so its release notebook has the
   cell sources and outputs of ``book/make_chapters.py``'s chapter (tests/test_grading.py checks it).
+- **Answers graded by hand** (open exercises): a markdown cell with a ``### BEGIN SOLUTION`` /
+  ``### END SOLUTION`` region (the model answer; the chapter shows "YOUR ANSWER HERE" instead)
+  and a line ``<!-- graded by hand: NAME -->`` naming it, or a code cell with a solution region
+  and a line ``# GRADED BY HAND`` (named after the first function it defines; no check cell).
+  ``mark`` gives such a cell nbgrader's manually graded answer metadata (solution and grade,
+  with the points of ``NAME`` in points.yml); nbgrader's formgrader then shows it for a score by
+  hand, and ``scores`` lists it as "to grade" until it has one (an answer left as released
+  scores 0 automatically).
 - **Scoring**: a check cell prints a verdict and never raises, so that "Run All" on an unsolved
   chapter runs on, and the cell then picks the reference implementation for the rest of the
   notebook (``choose``). For autograding, :class:`StrictChecks` appends to each graded cell one
@@ -40,6 +48,8 @@ import bookutils  # noqa: E402
 POINTS = bookutils.BOOK / "points.yml"
 SCHEMA_VERSION = 3
 DEFINES = re.compile(r"^def ([A-Za-z_]\w*)\s*\(", re.M)
+ANSWER = re.compile(r"^<!-- graded by hand: ([A-Za-z_]\w*) -->[ \t]*$", re.M)
+BY_HAND = re.compile(r"^[ \t]*# GRADED BY HAND[ \t]*$", re.M)
 CHECKS = re.compile(r"^check\(\s*([A-Za-z_]\w*)", re.M)
 STRICT_MARK = "# Added for autograding (book/grading.py):"
 
@@ -65,12 +75,32 @@ def load_points(path=POINTS):
     return data
 
 
+def answers(nb):
+    """[(answer name, cell index)] of the answers graded by hand (module docstring)."""
+    found = []
+    for i, c in enumerate(nb.cells):
+        if c.cell_type == "markdown" and bookutils.solution_regions(c.source):
+            names = ANSWER.findall(c.source)
+            if len(names) != 1:
+                raise GradingError(f"cell {i + 1}: a written answer (a markdown solution region) needs "
+                                   "exactly one line '<!-- graded by hand: NAME -->'")
+            found.append((names[0], i))
+        elif c.cell_type == "code" and BY_HAND.search(c.source) and bookutils.solution_regions(c.source):
+            names = DEFINES.findall(c.source)
+            if not names:
+                raise GradingError(f"cell {i + 1}: a code answer graded by hand that defines no function")
+            found.append((names[0], i))
+    return found
+
+
 def exercises(nb):
-    """[(exercise name, solution cell index, graded cell index)] of a solution notebook."""
+    """[(exercise name, solution cell index, graded cell index)] of a solution notebook (the
+    autograded exercises; ``answers`` lists those graded by hand)."""
     found = []
     cells = nb.cells
     solutions = [i for i, c in enumerate(cells)
-                 if c.cell_type == "code" and bookutils.solution_regions(c.source)]
+                 if c.cell_type == "code" and bookutils.solution_regions(c.source)
+                 and not BY_HAND.search(c.source)]
     for k, i in enumerate(solutions):
         names = DEFINES.findall(cells[i].source)
         if not names:
@@ -95,11 +125,17 @@ def graded_metadata(name, points):
             "schema_version": SCHEMA_VERSION, "solution": False, "task": False}
 
 
+def answer_metadata(name, points):
+    return {"grade": True, "grade_id": name, "locked": False, "points": points,
+            "schema_version": SCHEMA_VERSION, "solution": True, "task": False}
+
+
 def marked(nb, points):
     """A copy of ``nb`` with the nbgrader metadata for ``points`` ({exercise: points})."""
     nb = copy.deepcopy(nb)
     found = exercises(nb)
-    names = [name for name, _, _ in found]
+    by_hand = answers(nb)
+    names = [name for name, _, _ in found] + [name for name, _ in by_hand]
     duplicates = sorted({n for n in names if names.count(n) > 1})
     if duplicates:
         raise GradingError(f"two exercises are named {duplicates[0]!r}")
@@ -114,6 +150,8 @@ def marked(nb, points):
     for name, i, j in found:
         wanted[i] = solution_metadata(name)
         wanted[j] = graded_metadata(name, points[name])
+    for name, i in by_hand:
+        wanted[i] = answer_metadata(name, points[name])
     for index, cell in enumerate(nb.cells):
         if index in wanted:
             cell.metadata["nbgrader"] = wanted[index]
@@ -264,7 +302,8 @@ def course(folder, numbers=None, solutions=bookutils.SOLUTIONS, course_id="minig
 
 
 def scores(folder, assignment=None):
-    """[(assignment, student, exercise grade_id, score, max score)] from the course's gradebook."""
+    """[(assignment, student, exercise grade_id, score, max score)] from the course's gradebook;
+    score is None for an answer graded by hand that has no score yet."""
     from nbgrader.api import Gradebook
 
     db = Path(folder).resolve() / "gradebook.db"
@@ -278,7 +317,8 @@ def scores(folder, assignment=None):
             for sub in gb.assignment_submissions(a.name):
                 for nb in sub.notebooks:
                     for grade in sorted(nb.grades, key=lambda g: g.name):
-                        rows.append((a.name, sub.student.id, grade.name, grade.score,
+                        waiting = grade.needs_manual_grade and grade.manual_score is None
+                        rows.append((a.name, sub.student.id, grade.name, None if waiting else grade.score,
                                      grade.max_score))
     return sorted(rows)
 
@@ -311,12 +351,15 @@ def main(argv=None):
         rows = scores(args.folder, args.assignment)
         totals = {}
         for assignment, student, grade_id, score, max_score in rows:
-            print(f"{assignment:24} {student:16} {grade_id:32} {score:6g} / {max_score:g}")
-            t = totals.setdefault((assignment, student), [0.0, 0.0])
-            t[0] += score
+            shown = "to grade" if score is None else f"{score:g}"
+            print(f"{assignment:24} {student:16} {grade_id:32} {shown:>8} / {max_score:g}")
+            t = totals.setdefault((assignment, student), [0.0, 0.0, 0])
+            t[0] += score or 0.0
             t[1] += max_score
-        for (assignment, student), (score, max_score) in sorted(totals.items()):
-            print(f"{assignment:24} {student:16} {'total':32} {score:6g} / {max_score:g}")
+            t[2] += score is None
+        for (assignment, student), (score, max_score, open_) in sorted(totals.items()):
+            note = f" ({open_} answer(s) still to grade by hand)" if open_ else ""
+            print(f"{assignment:24} {student:16} {'total':32} {score:8g} / {max_score:g}{note}")
         return 0
     except GradingError as exc:
         print(f"error: {exc}", file=sys.stderr)

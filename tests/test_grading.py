@@ -23,7 +23,9 @@ import bookutils  # noqa: E402
 import grading  # noqa: E402
 
 KERNELSPEC = {"display_name": "Python 3 (ipykernel)", "language": "python", "name": "python3"}
-POINTS = {"double": 1, "quadruple": 2}
+POINTS = {"double": 1, "quadruple": 2, "explain": 3}
+ANSWER = ("<!-- graded by hand: explain -->\n**Why may quadruple use twice?** (graded by hand)\n\n"
+          "### BEGIN SOLUTION\nBecause the check cell chose it.\n### END SOLUTION\n\nThe end.")
 ASSIGNMENT = "01_synthetic"
 
 
@@ -56,6 +58,7 @@ def synthetic_solution():
                       outputs=out("quadruple: all 2 cases passed\nquadruple: your implementation "
                                   "passed its check; the rest of this notebook uses it\n")),
         new_code_cell("print(quadruple(2.0))", execution_count=6, outputs=out("8.0\n")),
+        new_markdown_cell(ANSWER),
     ]
     return nb
 
@@ -88,7 +91,9 @@ def test_mark_writes_the_metadata_once(tmp_path):
     assert meta[3] == {"grade": True, "grade_id": "check_double", "locked": True, "points": 1,
                        "schema_version": 3, "solution": False, "task": False}
     assert meta[5]["grade_id"] == "check_quadruple" and meta[5]["points"] == 2
-    assert [i for i, m in enumerate(meta) if m] == [2, 3, 4, 5]
+    assert meta[7] == {"grade": True, "grade_id": "explain", "locked": False, "points": 3,
+                       "schema_version": 3, "solution": True, "task": False}
+    assert [i for i, m in enumerate(meta) if m] == [2, 3, 4, 5, 7]
     # only metadata changed: sources, outputs and ids are the solution's
     original = json.loads(before)
     for a, b in zip(original["cells"], nb["cells"]):
@@ -97,16 +102,17 @@ def test_mark_writes_the_metadata_once(tmp_path):
     nb2 = bookutils.read(sol / "01_synthetic.ipynb")
     nb2.cells[6].metadata["nbgrader"] = dict(nb2.cells[3].metadata["nbgrader"], grade_id="stale")
     bookutils.write(nb2, sol / "01_synthetic.ipynb")
-    write_points(points, {"01_synthetic": {"double": 1, "quadruple": 5}})
+    write_points(points, {"01_synthetic": {"double": 1, "quadruple": 5, "explain": 3}})
     grading.mark(sol, points, out=lambda s: None)
     meta = [c.metadata.get("nbgrader") for c in bookutils.read(sol / "01_synthetic.ipynb").cells]
     assert meta[5]["points"] == 5 and meta[6] is None
 
 
 @pytest.mark.parametrize("table, message", [
-    ({"double": 1}, "quadruple have no points"),
-    ({"double": 1, "quadruple": 2, "triple": 1}, "names triple, not an exercise"),
-    ({"double": 1, "quadruple": 0}, "positive number"),
+    ({"double": 1, "explain": 3}, "quadruple have no points"),
+    ({"double": 1, "quadruple": 2}, "explain have no points"),
+    ({"double": 1, "quadruple": 2, "explain": 3, "triple": 1}, "names triple, not an exercise"),
+    ({"double": 1, "quadruple": 0, "explain": 3}, "positive number"),
 ])
 def test_mark_refuses_points_that_do_not_fit(tmp_path, table, message):
     sol = tmp_path / "solutions"
@@ -124,6 +130,26 @@ def test_an_exercise_needs_a_check_cell():
         grading.exercises(nb)
 
 
+def test_an_answer_graded_by_hand_needs_its_name_and_becomes_the_text_stub():
+    nb = synthetic_solution()
+    assert grading.answers(nb) == [("explain", 7)]
+    chapter = bookutils.make_chapter(nb)
+    assert chapter.cells[7].source == ("<!-- graded by hand: explain -->\n**Why may quadruple use twice?** "
+                                       "(graded by hand)\n\nYOUR ANSWER HERE\n\nThe end.")
+    assert not any("written answer" in p for p in bookutils.hygiene_problems(chapter, "chapter"))
+    leaked = bookutils.make_chapter(nb)
+    leaked.cells[7].source = ANSWER
+    assert any("written answer" in p for p in bookutils.hygiene_problems(leaked, "chapter"))
+    nb.cells[7].source = ANSWER.replace("<!-- graded by hand: explain -->\n", "")
+    with pytest.raises(grading.GradingError, match="graded by hand: NAME"):
+        grading.answers(nb)
+    code = synthetic_solution()
+    code.cells[7] = new_code_cell("# GRADED BY HAND\ndef my_task():\n    ### BEGIN SOLUTION\n    return 1\n"
+                                  "    ### END SOLUTION", execution_count=7)
+    assert grading.answers(code) == [("my_task", 7)]
+    assert [name for name, _, _ in grading.exercises(code)] == ["double", "quadruple"]  # no check cell needed
+
+
 def test_strict_source_asserts_each_checked_function_after_the_cell():
     src = "check(double, ref, cases)\ntwice = choose(double, ref)\n"
     new = grading.strict_source(src)
@@ -139,7 +165,8 @@ def test_every_exercise_of_the_book_has_points():
     paths = bookutils.list_notebooks(bookutils.SOLUTIONS)
     assert sorted(table) == [p.stem for p in paths]
     for path in paths:
-        names = [name for name, _, _ in grading.exercises(bookutils.read(path))]
+        nb = bookutils.read(path)
+        names = [name for name, _, _ in grading.exercises(nb)] + [name for name, _ in grading.answers(nb)]
         assert sorted(names) == sorted(table[path.stem]), path.name
 
 
@@ -229,7 +256,21 @@ def test_autograde_scores_each_exercise(cycle):
         # a wrong double costs its own point only: quadruple runs on the chosen reference
         ("half", "check_double"): (0, 1), ("half", "check_quadruple"): (2, 2),
         ("first", "check_double"): (1, 1), ("first", "check_quadruple"): (0, 2),
+        # the written answer: 0 where left as released, to grade by hand where answered
+        ("unsolved", "explain"): (0, 3), ("half", "explain"): (0, 3), ("first", "explain"): (0, 3),
+        ("solved", "explain"): (None, 3),
     }
+
+
+def test_a_score_given_by_hand_is_read_back(cycle):
+    course, _, _ = cycle
+    from nbgrader.api import Gradebook
+    with Gradebook(f"sqlite:///{course / 'gradebook.db'}") as gb:
+        grade = gb.find_grade("explain", ASSIGNMENT, ASSIGNMENT, "solved")
+        grade.manual_score = 2.5
+        gb.db.commit()
+    got = {(s, g): v for _, s, g, v, _ in grading.scores(course)}
+    assert got[("solved", "explain")] == 2.5 and got[("solved", "check_double")] == 1
 
 
 def test_autograded_notebook_says_why(cycle):
