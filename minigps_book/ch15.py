@@ -311,3 +311,86 @@ def sees_target(observe, env, shift=0.01, rng=None):
     moved[env.index["point_err"]] -= validate.positive("shift", shift)
     O = np.asarray(observe(np.array([x, moved])), dtype=float)
     return bool(not np.allclose(O[0], O[1], rtol=0, atol=1e-12 * max(1.0, np.abs(O).max())))
+
+
+# ---- the course project: checks for open answers ---------------------------------------------
+
+
+def _report(out, name, ok, why=""):
+    out(f"  {name}: {'passed' if ok else 'FAILED: ' + why}")
+    return ok
+
+
+def check_task(make_task, seeds=(0, 1, 2), out=print):
+    """Checks of a task of one's own (the course project's first exercise). make_task() returns
+    dict(env, cost, success, start): an environment following DESIGN.md's protocol, a minigps cost,
+    success(env, X) -> bool for a rollout's states X (T, dX), and a start LinearGaussianController.
+    Checks: the protocol's shapes; the cost's shape and its derivatives l_x, l_u against central
+    differences on a rollout of the start controller; success returns a bool; the start controller
+    does not already succeed. Prints one line per check; returns True if all passed."""
+    from minigps.trajopt import sample
+    try:
+        task = make_task()
+    except NotImplementedError:
+        out("check_task: not implemented yet")
+        return False
+    env, cost, success, start = (task[k] for k in ("env", "cost", "success", "start"))
+    out("check_task:")
+    missing = [a for a in ("dX", "dU", "T", "dt", "index", "reset", "step") if not hasattr(env, a)]
+    if not _report(out, "environment protocol", not missing, f"no {', '.join(missing)}"):
+        return False
+    ok = True
+    keys = {"q", "qdot", "point_vel", "point_err", "prev_u"} - set(env.index)
+    ok &= _report(out, "env.index has the paper's blocks", not keys, f"missing {sorted(keys)}")
+    X, U = sample(env, start, 0, 1, np.random.default_rng(seeds[0]))
+    ok &= _report(out, "reset and step give finite states (T, dX)", X.shape == (1, env.T, env.dX) and
+                  bool(np.all(np.isfinite(X))), f"states of shape {X.shape}")
+    lt = np.asarray(cost(X, U))
+    ok &= _report(out, "cost(X, U) is finite, one value per step", lt.shape == (1, env.T) and bool(np.all(np.isfinite(lt))),
+                  f"shape {lt.shape}")
+    x, u = X[0], U[0]
+    _, l_x, l_u = cost.derivatives(x, u)[:3]
+    rng, worst = np.random.default_rng(1), 0.0
+    for t in rng.choice(env.T, 3, replace=False):
+        for which, z, grad in (("x", x, l_x), ("u", u, l_u)):
+            for i in rng.choice(z.shape[1], min(4, z.shape[1]), replace=False):
+                h = 1e-6 * max(1.0, abs(z[t, i]))
+                zp, zm = z.copy(), z.copy()
+                zp[t, i] += h
+                zm[t, i] -= h
+                args_p = (zp, u) if which == "x" else (x, zp)
+                args_m = (zm, u) if which == "x" else (x, zm)
+                fd = (cost(*args_p)[t] - cost(*args_m)[t]) / (2 * h)
+                worst = max(worst, abs(fd - grad[t, i]) / max(1.0, abs(fd), np.abs(grad[t]).max()))
+    ok &= _report(out, "cost.derivatives agree with finite differences", worst < 1e-4, f"relative error {worst:.2g}")
+    verdicts = []
+    for s in seeds:
+        Xs, _ = sample(env, start, 0, 1, np.random.default_rng(s))
+        verdicts.append(success(env, Xs[0]))
+    ok &= _report(out, "success(env, X) returns True or False", all(isinstance(v, (bool, np.bool_)) for v in verdicts),
+                  f"returned {verdicts!r}")
+    ok &= _report(out, "the start controller does not already succeed", not any(verdicts),
+                  f"{sum(map(bool, verdicts))} of {len(seeds)} start rollouts succeed: the task is solved before learning")
+    return bool(ok)
+
+
+def check_observation(observe, env, out=print):
+    """Checks of a policy input of one's own (the project's third exercise): observe maps states
+    (n, dX) to inputs (n, dO) row by row, deterministically and finitely; says whether it carries
+    the target (``sees_target``). Returns True if the checks passed."""
+    X = np.array([env.reset(c, np.random.default_rng(c)) for c in range(min(2, len(getattr(env, "conditions", [0]))))] * 2)
+    try:
+        O = np.asarray(observe(X), dtype=float)
+    except NotImplementedError:
+        out("check_observation: not implemented yet")
+        return False
+    out("check_observation:")
+    ok = _report(out, "shape (n, dO)", O.ndim == 2 and len(O) == len(X), f"got {O.shape}")
+    if not ok:
+        return False
+    ok &= _report(out, "finite", bool(np.all(np.isfinite(O))), "NaN or inf")
+    ok &= _report(out, "row by row (one state's input does not depend on the others)",
+                  bool(np.allclose(np.asarray(observe(X[:1]), dtype=float), O[:1])), "observe(X[:1]) != observe(X)[:1]")
+    ok &= _report(out, "deterministic", bool(np.array_equal(np.asarray(observe(X), dtype=float), O)), "two calls differ")
+    out(f"  the input {'carries' if sees_target(observe, env) else 'does not carry'} the target")
+    return bool(ok)

@@ -182,3 +182,48 @@ def test_blind_removes_exactly_the_target_block():
     kept = o(X)
     assert kept.shape == (2, env.dX - len(range(env.dX)[env.index["point_err"]]))
     assert set(kept[0]) == set(X[0]) - set(X[0][env.index["point_err"]])
+
+
+def _peg_task(**change):
+    from minigps_worlds import PegInSlot, start_controller, task_cost
+    env = PegInSlot()
+    task = dict(env=env, cost=task_cost(env), success=lambda e, X: bool(e.success(X[-1])), start=start_controller(env, 0))
+    task.update(change)
+    return task
+
+
+class WrongGradient:
+    """A cost whose l_x is off by 10 %: the finite-difference check must catch it."""
+
+    def __init__(self, cost):
+        self.cost = cost
+
+    def __call__(self, X, U):
+        return self.cost(X, U)
+
+    def derivatives(self, x, u):
+        l, l_x, *rest = self.cost.derivatives(x, u)
+        return (l, 1.1 * l_x, *rest)
+
+
+def test_check_task_passes_a_sound_task_and_fails_broken_ones():
+    lines = []
+    assert ch15.check_task(_peg_task, out=lines.append)
+    base = _peg_task()
+    assert not ch15.check_task(lambda: _peg_task(cost=WrongGradient(base["cost"])), out=lines.append)
+    assert "FAILED" in lines[-3] and "finite differences" in lines[-3]
+    assert not ch15.check_task(lambda: _peg_task(success=lambda e, X: True), out=lines.append)
+    assert lines[-1].startswith("  the start controller does not already succeed: FAILED")
+    assert not ch15.check_task(lambda: _peg_task(success=lambda e, X: 1), out=lines.append)
+
+    def unsolved():
+        raise NotImplementedError()
+    assert not ch15.check_task(unsolved, out=lines.append) and lines[-1] == "check_task: not implemented yet"
+
+
+def test_check_observation_catches_an_input_that_mixes_rows():
+    from minigps_worlds import PegInSlot
+    env, lines = PegInSlot(), []
+    assert ch15.check_observation(ch15.blind(env), env, out=lines.append)
+    assert lines[-1] == "  the input does not carry the target"
+    assert not ch15.check_observation(lambda X: X - X.mean(0), env, out=lines.append)

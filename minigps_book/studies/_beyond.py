@@ -19,7 +19,7 @@ SIGMA0 = {"2d": 0.3, "arm": 0.1}   # CEM's initial std, in units of each joint's
 MINIGPS_BUDGET_2D = 45  # samples (15 iterations of the 2D recipe's N = 3)
 
 
-def cem_run(env, cost, base, limit, knots, seed, test_rollout, sigma0):
+def cem_run(env, cost, base, limit, knots, seed, test_rollout, sigma0, population=POPULATION, elite=ELITE):
     """CEM over ``KnotTorques(base, theta, limit)`` on condition 0: the rollouts' total cost, the
     mean's test successes (``test_rollout(policy, seed) -> success``) after each generation."""
     def policy(theta):
@@ -33,18 +33,18 @@ def cem_run(env, cost, base, limit, knots, seed, test_rollout, sigma0):
         return sum(bool(test_rollout(policy(theta), s)["success"]) for s in TRIALS), len(TRIALS)
 
     out = ch15.cem(evaluate, test, knots * env.dU, np.random.default_rng(seed), budget=BUDGET,
-                   population=POPULATION, elite=ELITE, sigma0=sigma0)
+                   population=population, elite=elite, sigma0=sigma0)
     final = test_rollout(policy(out["theta"]), 0)
     return {"samples": out["samples"], "solved": out["samples"] is not None, "curve": out["curve"],
             "final_error_cm": round(100 * float(np.linalg.norm(final["error"], axis=1).max()), 3),
             "parameters": knots * env.dU}
 
 
-def cem_2d(seed):
+def cem_2d(seed, population=POPULATION, elite=ELITE):
     env = PegInSlot()
     return cem_run(env, task_cost(env), start_controller(env, 0), np.asarray(env.scene.arm.torque_limit, float),
                    KNOTS_2D, seed, lambda p, s: rollout(env, p, 0, np.random.default_rng(s), frames=False),
-                   SIGMA0["2d"])
+                   SIGMA0["2d"], population, elite)
 
 
 def minigps_2d(seed):
