@@ -378,7 +378,8 @@ def check_observation(observe, env, out=print):
     """Checks of a policy input of one's own (the project's third exercise): observe maps states
     (n, dX) to inputs (n, dO) row by row, deterministically and finitely; says whether it carries
     the target (``sees_target``). Returns True if the checks passed."""
-    X = np.array([env.reset(c, np.random.default_rng(c)) for c in range(min(2, len(getattr(env, "conditions", [0]))))] * 2)
+    x0 = env.reset(0, np.random.default_rng(0))
+    X = x0 + 0.01 * np.random.default_rng(1).standard_normal((4, len(x0)))  # four states near the start
     try:
         O = np.asarray(observe(X), dtype=float)
     except NotImplementedError:
