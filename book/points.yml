@@ -34,3 +34,10 @@
   design_start_gains: 4
 11_arm_tasks:
   waypoint_targets: 2
+15_beyond:
+  covariance_step: 4
+  my_task: 6
+  task_report: 4
+  ablation_report: 8
+  my_observation: 3
+  input_report: 5

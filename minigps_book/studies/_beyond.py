@@ -8,8 +8,8 @@ from minigps import gps, mlp
 from minigps_worlds import PegInSlot, rollout, start_controller, successes, task_cost
 from minigps_worlds.learning import RECIPE, learn
 
-from .. import ch15
-from ._gps2d import CM, ITERATIONS, SETTINGS, TRAIN, environment, summarise
+from minigps_book import ch15
+from minigps_book.studies._gps2d import CM, ITERATIONS, SETTINGS, TRAIN, environment, summarise
 
 BUDGET = 2000          # rollouts of the model-free baseline
 POPULATION, ELITE = 50, 10

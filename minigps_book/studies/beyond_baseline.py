@@ -12,8 +12,8 @@ after each iteration, at most 45 samples. Seeds 0-4 for both.
 """
 import numpy as np
 
-from ._beyond import BUDGET, cem_2d, minigps_2d
-from . import SOURCES_2D
+from minigps_book.studies._beyond import BUDGET, cem_2d, minigps_2d
+from minigps_book.studies import SOURCES_2D
 
 DESCRIPTION = "2D peg: samples to 5/5, CEM on knot torques (budget 2000) vs minigps trajectory optimization"
 CHAPTER = "15_beyond"

@@ -15,7 +15,7 @@ from minigps.trajopt import TrainingError
 from minigps_worlds import arm7
 from minigps_worlds.learning import arm_cost, arm_env, arm_start_controller, learn_arm
 
-from ._beyond import BUDGET, KNOTS_ARM, SIGMA0, TRIALS, cem_run
+from minigps_book.studies._beyond import BUDGET, KNOTS_ARM, SIGMA0, TRIALS, cem_run
 
 DESCRIPTION = "arm ring: samples to 5/5, CEM on knot torques (budget 2000) vs minigps's arm recipe"
 CHAPTER = "15_beyond"

@@ -6,9 +6,9 @@ iteration, a 2-layer network policy). "library": minigps's E_p KL(p || pi) (``gp
 """
 import numpy as np
 
-from ._beyond import gps_2d
-from ._gps2d import TEST
-from . import SOURCES_2D
+from minigps_book.studies._beyond import gps_2d
+from minigps_book.studies._gps2d import TEST
+from minigps_book.studies import SOURCES_2D
 
 DESCRIPTION = "2D peg region GPS: the trajectory step's KL direction (minigps's vs the paper's), seeds 0-2"
 CHAPTER = "15_beyond"
