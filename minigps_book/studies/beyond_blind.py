@@ -4,7 +4,7 @@ GPS as chapter 09 (4 training corners, 10 iterations, a network policy) on regio
 1, 3 and 8 cm in x (half as much in y; 8 cm is chapter 09's region); the controllers know their
 target; the policy sees the state ("sees") or the state without p - p* ("blind": joint angles and
 velocities, the points' velocities, the previous torque). Test: 20 stochastic rollouts at each of
-the 5 positions inside the region (and the 4 corners). Seeds 0-2.
+the 5 positions inside the region (and the 4 corners). Seeds 0-1.
 """
 import numpy as np
 
@@ -16,7 +16,7 @@ from minigps_book.studies import SOURCES_2D
 DESCRIPTION = "2D peg GPS: a policy blind to the target vs one that sees it, against the target's spread"
 CHAPTER = "15_beyond"
 SOURCES = SOURCES_2D + ("minigps_book/ch15.py", "minigps_book/studies/_beyond.py", "minigps_book/studies/_gps2d.py")
-SEEDS = range(3)
+SEEDS = range(2)
 SPREADS = (1.0, 3.0, 8.0)
 POLICIES = ("sees", "blind")
 
