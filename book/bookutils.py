@@ -24,6 +24,8 @@ BEGIN = re.compile(r"^([ \t]*)### BEGIN SOLUTION[ \t]*$")
 END = re.compile(r"^[ \t]*### END SOLUTION[ \t]*$")
 STUB = ("# YOUR CODE HERE", "raise NotImplementedError()")
 TEXT_STUB = "YOUR ANSWER HERE"  # a written answer's region in a chapter (nbgrader's text stub)
+# a written answer graded by hand (book/grading.py): a markdown cell with this line and a solution region
+ANSWER_MARK = re.compile(r"^<!-- graded by hand: ([A-Za-z_]\w*) -->[ \t]*$", re.M)
 
 # Parts of the book by chapter number; the front matter (notation) comes first.
 PARTS = [
@@ -121,14 +123,15 @@ def strip_solutions(source, text=False):
 
 def make_chapter(solution_nb):
     """The student version of a solution notebook: a deep copy whose code cells have their
-    solution regions replaced by stubs, and whose markdown cells have their written answers'
-    regions (an answer graded by hand, book/grading.py) replaced by TEXT_STUB. Everything else (outputs, notebook and cell metadata such
+    solution regions replaced by stubs, and whose written answers (markdown cells with an
+    ``ANSWER_MARK`` line, book/grading.py) have their regions replaced by TEXT_STUB (other markdown
+    is kept as it is). Everything else (outputs, notebook and cell metadata such
     as nbgrader's, ids) is kept, and the notebook's metadata gets ``minigps.sources_sha256``, the
     hash of the generated sources (see :func:`sources_hash`), so that a later run can tell a
     chapter it generated from one somebody edited."""
     nb = copy.deepcopy(solution_nb)
     for index, cell in enumerate(nb.cells):
-        if cell.cell_type not in ("code", "markdown"):
+        if cell.cell_type != "code" and not (cell.cell_type == "markdown" and ANSWER_MARK.search(cell.source)):
             continue
         try:
             cell.source, _ = strip_solutions(cell.source, text=cell.cell_type == "markdown")
@@ -283,7 +286,7 @@ def hygiene_problems(nb, role):
     code = [c for c in cells if c.cell_type == "code"]
     regions = 0
     for number, cell in enumerate(cells, start=1):
-        if cell.cell_type == "markdown" and role == "chapter":
+        if cell.cell_type == "markdown" and role == "chapter" and ANSWER_MARK.search(cell.source):
             try:
                 if solution_regions(cell.source):
                     problems.append(f"cell {number}: a written answer's solution markers left in a chapter")

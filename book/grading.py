@@ -48,7 +48,7 @@ import bookutils  # noqa: E402
 POINTS = bookutils.BOOK / "points.yml"
 SCHEMA_VERSION = 3
 DEFINES = re.compile(r"^def ([A-Za-z_]\w*)\s*\(", re.M)
-ANSWER = re.compile(r"^<!-- graded by hand: ([A-Za-z_]\w*) -->[ \t]*$", re.M)
+ANSWER = bookutils.ANSWER_MARK
 BY_HAND = re.compile(r"^[ \t]*# GRADED BY HAND[ \t]*$", re.M)
 CHECKS = re.compile(r"^check\(\s*([A-Za-z_]\w*)", re.M)
 STRICT_MARK = "# Added for autograding (book/grading.py):"
@@ -79,11 +79,11 @@ def answers(nb):
     """[(answer name, cell index)] of the answers graded by hand (module docstring)."""
     found = []
     for i, c in enumerate(nb.cells):
-        if c.cell_type == "markdown" and bookutils.solution_regions(c.source):
+        if c.cell_type == "markdown" and ANSWER.search(c.source):
             names = ANSWER.findall(c.source)
-            if len(names) != 1:
-                raise GradingError(f"cell {i + 1}: a written answer (a markdown solution region) needs "
-                                   "exactly one line '<!-- graded by hand: NAME -->'")
+            if len(names) != 1 or not bookutils.solution_regions(c.source):
+                raise GradingError(f"cell {i + 1}: a written answer needs exactly one line "
+                                   "'<!-- graded by hand: NAME -->' and a solution region (its model answer)")
             found.append((names[0], i))
         elif c.cell_type == "code" and BY_HAND.search(c.source) and bookutils.solution_regions(c.source):
             names = DEFINES.findall(c.source)

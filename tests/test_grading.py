@@ -140,7 +140,10 @@ def test_an_answer_graded_by_hand_needs_its_name_and_becomes_the_text_stub():
     leaked = bookutils.make_chapter(nb)
     leaked.cells[7].source = ANSWER
     assert any("written answer" in p for p in bookutils.hygiene_problems(leaked, "chapter"))
-    nb.cells[7].source = ANSWER.replace("<!-- graded by hand: explain -->\n", "")
+    unmarked = ANSWER.replace("<!-- graded by hand: explain -->\n", "")
+    nb.cells[7].source = unmarked                 # a markdown region without the line: not an answer
+    assert grading.answers(nb) == [] and bookutils.make_chapter(nb).cells[7].source == unmarked
+    nb.cells[7].source = "<!-- graded by hand: explain -->\nno model answer"
     with pytest.raises(grading.GradingError, match="graded by hand: NAME"):
         grading.answers(nb)
     code = synthetic_solution()
