@@ -19,8 +19,8 @@ from minigps_book.studies._beyond import BUDGET, KNOTS_ARM, SIGMA0, TRIALS, cem_
 
 DESCRIPTION = "arm ring: samples to 5/5, CEM on knot torques (budget 2000) vs minigps's arm recipe"
 CHAPTER = "15_beyond"
-SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm7", "minigps_book/ch15.py",
-           "minigps_book/studies/_beyond.py")
+SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm_learning.py", "minigps_worlds/arm7",
+           "minigps_book/ch15.py", "minigps_book/studies/_beyond.py")
 TASK = "ring"
 SEEDS = range(3)
 METHODS = ("cem", "minigps")
