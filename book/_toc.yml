@@ -23,3 +23,4 @@ parts:
       - file: 11_arm_tasks
       - file: 12_robustness
       - file: 13_arm_policies
+      - file: 15_beyond

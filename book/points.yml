@@ -46,3 +46,10 @@
   capture_offset: 2
 13_arm_policies:
   block_sensitivity: 3
+15_beyond:
+  covariance_step: 4
+  my_task: 6
+  task_report: 4
+  ablation_report: 8
+  my_observation: 3
+  input_report: 5
