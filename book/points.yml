@@ -34,3 +34,7 @@
   design_start_gains: 4
 11_arm_tasks:
   waypoint_targets: 2
+14_claims:
+  relative_error: 3
+  predict: 2
+  quadratic_weight: 2

@@ -14,6 +14,8 @@ minigps's public pieces; the library itself is unchanged.
   the target as the paper's r(d) = w d^2 + v log(d^2 + alpha) (Section VI).
 - ``learning_run``: one learning run of the arm recipe with test rollouts after every iteration
   (what the stored studies ``claims_*`` record).
+- ``imitation``: controllers trained alone, then one network fitted to their samples by GPS's
+  weighted regression (Section V's failure case), and ``policy_kl_on_samples`` to compare it with GPS.
 """
 from dataclasses import replace
 
@@ -189,3 +191,46 @@ def learning_run(env, cost, controller, settings, seed, test_seeds, budget, dyna
     except TrainingError as err:
         error = str(err)[:200]
     return {"solved": bool(found), "samples": found[0] if found else None, "curve": curve, "error": error}
+
+
+def imitation(env, seed, settings, conditions, policy, n_real=5, n_synthetic=50, steps=None):
+    """Plain imitation (the failure Section V says GPS removes): controllers trained alone by
+    trajectory optimization (``minigps_worlds.arm_policy.run_trajopt``: the arm recipe, no policy
+    term, no dual variables), then one network fitted to their samples by GPS's own weighted
+    regression (``minigps.gps.policy_step``: targets K x + k, weights C^-1).
+
+    settings: the GPS settings (``arm_policy.settings()``, its iterations, epsilon and N are the
+    trajectory optimization's); policy: the untrained mean model (``arm_policy.network``). The
+    regression's data: per controller n_real fresh rollouts and n_synthetic states per step from
+    its marginals under dynamics fitted to them with the GMM prior (V-B, as GPS); the fit is
+    repeated ``steps`` times (default 2 x iterations: as many warm-started fits as GPS's
+    ``inner`` x iterations policy steps), each on fresh minibatches. Returns (GaussianPolicy,
+    controllers, trajopt Result).
+    """
+    from minigps import gps
+    from minigps_worlds import arm_policy
+    result = arm_policy.run_trajopt(env, seed, settings, conditions=conditions)
+    rng = np.random.default_rng(10_000 + seed)
+    states = []
+    for c, k in zip(conditions, result.controllers):
+        X, U = sample(env, k, c, n_real, rng)
+        dyn = dynamics_fit.fit_dynamics(X, U, dynamics_fit.fit_prior(X, U, rng))
+        real = np.swapaxes(X, 0, 1)
+        states.append(real if n_synthetic <= 0 else
+                      np.concatenate([real, gps.synthetic_states(k, dyn, n_synthetic, rng)], axis=1))
+    lam = [np.full(env.T, settings.lam0)] * len(conditions)
+    mean, Sigma_pi = policy, None
+    for _ in range(settings.inner * settings.iterations if steps is None else steps):
+        mean, Sigma_pi = gps.policy_step(mean, result.controllers, states, lam, rng)
+    return gps.GaussianPolicy(mean, Sigma_pi, None), result.controllers, result
+
+
+def policy_kl_on_samples(env, policy, controllers, conditions, rng, n=5):
+    """Mean over the controllers of sum_t E KL(pi || p_i) on n fresh rollouts of each p_i
+    (``minigps.gps.policy_kl``): how far the policy is from what it was trained to match."""
+    from minigps import gps
+    kls = []
+    for c, k in zip(conditions, controllers):
+        X, _ = sample(env, k, c, n, rng)
+        kls.append(float(gps.policy_kl(policy, policy.Sigma_pi, k, np.swapaxes(X, 0, 1)).sum()))
+    return float(np.mean(kls))

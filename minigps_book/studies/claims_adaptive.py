@@ -25,7 +25,7 @@ CONFIGS = {
     "fixed eps = 10, N = 5": dict(adaptive_epsilon=False, adaptive_samples=False),
     "fixed eps = 100, N = 5": dict(epsilon=100.0, adaptive_epsilon=False, adaptive_samples=False),
 }
-SEEDS = range(5)
+SEEDS = range(4)
 BUDGET = 50
 
 

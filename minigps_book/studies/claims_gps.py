@@ -1,0 +1,87 @@
+"""Chapter 14, claims 4 and 5 (Section V, V-B) on the arm's ring with chapter 13's set-up
+(``minigps_worlds.arm_policy``: 4 training corners of an 8 x 8 cm square, 5 test positions inside,
+one start per target, 8.5 cm above it, the paper's 2 x 40 network, ``arm_policy.settings()``).
+
+Three methods, seeds SEEDS (a GPS run is about a minute of CPU):
+- "gps": constrained GPS (Algorithm 1) with 50 synthetic states per controller and step (V-B);
+- "gps, no synthetic": the same with ``n_synthetic=0`` (the real samples' states only);
+- "imitation": the controllers trained alone by trajectory optimization, then one network fitted
+  to their samples by the same weighted regression (``ch14.imitation``).
+Tests: ``arm_policy.test`` (seeded trials with a 0.005 rad start perturbation), the stochastic
+policy and its mean action, TRIALS trials per position, at the 5 test and the 4 training
+positions; the final policy KL: ``ch14.policy_kl_on_samples`` (sum over t, mean over the four
+controllers, on 5 fresh rollouts of each).
+"""
+import numpy as np
+
+from minigps_book import ch14
+from minigps_book.intervals import rate
+from minigps_worlds import arm_policy as ap
+
+DESCRIPTION = "GPS with and without synthetic samples vs plain imitation on the arm's ring: test successes, policy KL"
+CHAPTER = "14_claims"
+SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm7", "minigps_worlds/arm_policy.py",
+           "minigps_book/ch14.py")
+TASK = "ring"
+METHODS = ("gps", "gps, no synthetic", "imitation")
+SEEDS = range(2)
+TRIALS = range(10)
+
+
+def specs(reduced=False):
+    if reduced:
+        return [{"method": "imitation", "seed": 0}]
+    return [{"method": m, "seed": s} for m in METHODS for s in SEEDS]
+
+
+def run(spec):
+    env = ap.task_env(TASK, shared_start=False)
+    rng = np.random.default_rng(spec["seed"])
+    if spec["method"] == "imitation":
+        policy, controllers, _ = ch14.imitation(env, spec["seed"], ap.settings(), ap.TRAIN, ap.network(env, rng))
+    else:
+        n_syn = 0 if spec["method"] == "gps, no synthetic" else ap.settings().n_synthetic
+        result = ap.run_gps(env, spec["seed"], ap.settings(n_synthetic=n_syn))
+        policy, controllers = result.policy, result.controllers
+    out = {"policy_kl": round(ch14.policy_kl_on_samples(env, policy, controllers, ap.TRAIN,
+                                                        np.random.default_rng(20_000 + spec["seed"])), 3)}
+    for name, pi in (("stochastic", policy), ("mean", ap.MeanAction(policy))):
+        for where, conds in (("test", ap.TEST), ("train", ap.TRAIN)):
+            runs = ap.test(env, pi, conds, TRIALS)
+            out[f"{name}_{where}"] = int(sum(r["success"] for rs in runs.values() for r in rs))
+            out[f"{name}_{where}_mm"] = round(1000 * float(np.median([r["distance"] for rs in runs.values() for r in rs])), 1)
+    out["trials_test"], out["trials_train"] = len(ap.TEST) * len(TRIALS), len(ap.TRAIN) * len(TRIALS)
+    return out
+
+
+def table(result):
+    lines = [f"{'method':18s} | test positions: stochastic, mean action (95 %), median final error mm | "
+             f"training positions: stochastic, mean action | policy KL per seed"]
+    for m in METHODS:
+        runs = [r["result"] for r in result.select(method=m)]
+        if not runs:
+            continue
+        nt, nr = sum(r["trials_test"] for r in runs), sum(r["trials_train"] for r in runs)
+        st, mt = sum(r["stochastic_test"] for r in runs), sum(r["mean_test"] for r in runs)
+        sr, mr = sum(r["stochastic_train"] for r in runs), sum(r["mean_train"] for r in runs)
+        mm = np.median([r["mean_test_mm"] for r in runs])
+        lines.append(f"{m:18s} | {rate(st, nt)}, {rate(mt, nt)}, {mm:.1f} mm | {rate(sr, nr)}, {rate(mr, nr)} | "
+                     + ", ".join(f"{r['policy_kl']:.1f}" for r in runs))
+    return "\n".join(lines)
+
+
+def plot(result, ax):
+    """Test-position success rate (stochastic policy and mean action) with 95 % intervals per method."""
+    from minigps_book.intervals import wilson
+    for j, key in enumerate(("stochastic_test", "mean_test")):
+        for i, m in enumerate(METHODS):
+            runs = [r["result"] for r in result.select(method=m)]
+            if not runs:
+                continue
+            k, n = sum(r[key] for r in runs), sum(r["trials_test"] for r in runs)
+            lo, hi = wilson(k, n)
+            ax.errorbar(i + (j - 0.5) * 0.25, k / n, yerr=[[k / n - lo], [hi - k / n]], fmt="o", color=f"C{j}",
+                        capsize=3, label=key.replace("_test", "") if i == 0 else None)
+    ax.set_xticks(range(len(METHODS)), METHODS)
+    ax.set(ylabel="success at the test positions (95 %)", ylim=(-0.05, 1.05), title="GPS vs imitation: stored study")
+    ax.legend()
