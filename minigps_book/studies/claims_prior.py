@@ -50,10 +50,9 @@ def test_seeds(seed):
 
 
 def specs(reduced=False):
-    if reduced:  # the chapter's live run: seed 0 of the model part for N up to 8 and m = 0, 90 (the
-        # rollouts are those of the full run: the largest m and the held-out samples are the same)
-        return [{"part": "model", "seed": 0, "ms": [0, 90], "ns": [2, 5, 8]}]
     model = [{"part": "model", "seed": s, "ms": list(MS), "ns": list(NS)} for s in SEEDS]
+    if reduced:  # the chapter's live run: seed 0 of the model part (~20 s)
+        return model[:1]
     learn = [{"part": "learn", "m": m, "fit": fit, "seed": s} for m in LEARN_MS for fit in ch14.FITS for s in LEARN_SEEDS]
     return model + learn
 
