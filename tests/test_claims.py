@@ -127,3 +127,16 @@ def test_pad_controller_ignores_the_new_dims():
     c = LinearGaussianController.constant(3, np.ones((1, 2)), np.zeros(1), np.eye(1))
     p = ch14.pad_controller(c, 3)
     assert p.K.shape == (3, 1, 5) and np.all(p.K[:, :, 2:] == 0) and np.array_equal(p.K[:, :, :2], c.K)
+
+
+def test_policy_kl_on_samples_is_zero_for_the_controller_itself_and_grows_with_an_offset():
+    from minigps.gps import GaussianPolicy, LinearPolicy
+    env = LinearSystem()
+    K, k, C = np.array([[-0.5, -0.2]]), np.array([0.3]), np.array([[0.25]])
+    controller = LinearGaussianController.constant(env.T, K, k, C)
+    same = GaussianPolicy(LinearPolicy(K, k), C, None)
+    assert ch14.policy_kl_on_samples(env, same, [controller], [0], np.random.default_rng(0)) == pytest.approx(0, abs=1e-12)
+    # a constant offset delta of the mean: KL = 1/2 delta^2 / C per step, T steps (closed form)
+    off = GaussianPolicy(LinearPolicy(K, k + 0.1), C, None)
+    kl = ch14.policy_kl_on_samples(env, off, [controller], [0], np.random.default_rng(0))
+    assert kl == pytest.approx(env.T * 0.5 * 0.1**2 / 0.25, rel=1e-9)
