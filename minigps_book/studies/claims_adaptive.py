@@ -5,7 +5,9 @@ on two arm tasks (ring, lego), the arm recipe (``ARM_RECIPE``: epsilon from 10 n
 Each run is ``ch14.learning_run`` (the library's loop: ``ch14.train`` with the GMM prior is
 ``minigps.trajopt.train``), budget BUDGET samples, stopped at the first iteration after which the
 current controller passes 5/5 test rollouts (seeds 40000 + 100 seed + 0..4); an unsolved run
-counts as the budget in the mean. CONFIGS are ``Settings`` fields replacing ``ARM_RECIPE``'s.
+counts as the budget in the mean. CONFIGS are ``Settings`` fields replacing ``ARM_RECIPE``'s; the
+fixed ones give epsilon and N explicitly (the values of the recipe this study was first run with),
+so that their labels stay true when the recipe changes.
 """
 from dataclasses import replace
 
@@ -21,9 +23,9 @@ SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm7", "mini
 TASKS = ("ring", "lego")
 CONFIGS = {
     "adaptive eps and N (recipe)": {},
-    "adaptive eps, N = 5": dict(adaptive_samples=False),
-    "fixed eps = 10, N = 5": dict(adaptive_epsilon=False, adaptive_samples=False),
-    "fixed eps = 100, N = 5": dict(epsilon=100.0, adaptive_epsilon=False, adaptive_samples=False),
+    "adaptive eps, N = 5": dict(adaptive_samples=False, n_samples=5),
+    "fixed eps = 10, N = 5": dict(epsilon=10.0, adaptive_epsilon=False, adaptive_samples=False, n_samples=5),
+    "fixed eps = 100, N = 5": dict(epsilon=100.0, adaptive_epsilon=False, adaptive_samples=False, n_samples=5),
 }
 SEEDS = range(4)
 BUDGET = 50

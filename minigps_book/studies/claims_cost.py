@@ -20,7 +20,7 @@ CHAPTER = "14_claims"
 SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm7", "minigps_book/ch14.py")
 TASKS = ("ring", "lego")
 COSTS = ("paper's r(d)", "quadratic, same w", "quadratic, same drop")
-SEEDS = range(4)
+SEEDS = range(3)
 BUDGET = 50
 
 

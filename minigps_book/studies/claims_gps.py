@@ -2,7 +2,8 @@
 (``minigps_worlds.arm_policy``: 4 training corners of an 8 x 8 cm square, 5 test positions inside,
 one start per target, 8.5 cm above it, the paper's 2 x 40 network, ``arm_policy.settings()``).
 
-Three methods, seeds SEEDS (a GPS run is about a minute of CPU):
+Three methods, one seed each (a GPS run is about a minute of CPU; the uncertainty shown is the
+trials' 95 % interval, not the seeds'):
 - "gps": constrained GPS (Algorithm 1) with 50 synthetic states per controller and step (V-B);
 - "gps, no synthetic": the same with ``n_synthetic=0`` (the real samples' states only);
 - "imitation": the controllers trained alone by trajectory optimization, then one network fitted
@@ -24,7 +25,7 @@ SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm7", "mini
            "minigps_book/ch14.py")
 TASK = "ring"
 METHODS = ("gps", "gps, no synthetic", "imitation")
-SEEDS = range(2)
+SEEDS = range(1)
 TRIALS = range(10)
 
 
