@@ -21,3 +21,4 @@ parts:
     chapters:
       - file: 10_arm
       - file: 11_arm_tasks
+      - file: 14_claims
