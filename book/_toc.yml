@@ -21,4 +21,5 @@ parts:
     chapters:
       - file: 10_arm
       - file: 11_arm_tasks
+      - file: 13_arm_policies
       - file: 14_claims

@@ -42,6 +42,8 @@
   design_start_gains: 4
 11_arm_tasks:
   waypoint_targets: 2
+13_arm_policies:
+  block_sensitivity: 3
 14_claims:
   relative_error: 3
   predict: 2
