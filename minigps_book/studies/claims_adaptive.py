@@ -1,13 +1,13 @@
 """Chapter 14, claim 2 (Section IV-C): the adaptive step size and sample count against fixed ones
-on two arm tasks (ring, lego), the arm recipe (``ARM_RECIPE``: epsilon from 10 nats, N from 5 in
-[3, 10]) otherwise unchanged.
+on two arm tasks (ring, lego), the arm recipe (``ARM_RECIPE``: epsilon from 200 nats in [0.1, 1000],
+N from 3 in [3, 6]) otherwise unchanged.
 
 Each run is ``ch14.learning_run`` (the library's loop: ``ch14.train`` with the GMM prior is
 ``minigps.trajopt.train``), budget BUDGET samples, stopped at the first iteration after which the
 current controller passes 5/5 test rollouts (seeds 40000 + 100 seed + 0..4); an unsolved run
 counts as the budget in the mean. CONFIGS are ``Settings`` fields replacing ``ARM_RECIPE``'s; the
-fixed ones give epsilon and N explicitly (the values of the recipe this study was first run with),
-so that their labels stay true when the recipe changes.
+fixed ones give epsilon and N explicitly (10 nats and N = 5 were the start values of the recipe this
+study was first run with, 100 ten times that), so that their labels stay true when the recipe changes.
 """
 from dataclasses import replace
 
@@ -19,7 +19,7 @@ from minigps_worlds.learning import ARM_RECIPE, arm_cost, arm_env, arm_start_con
 
 DESCRIPTION = "adaptive vs fixed epsilon and N on the arm's ring and lego: samples to 5/5, solved rate"
 CHAPTER = "14_claims"
-SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm7", "minigps_book/ch14.py")
+SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm_learning.py", "minigps_worlds/arm7", "minigps_book/ch14.py")
 TASKS = ("ring", "lego")
 CONFIGS = {
     "adaptive eps and N (recipe)": {},

@@ -17,7 +17,7 @@ from minigps_worlds.learning import ARM_COST, ARM_RECIPE, arm_cost, arm_env, arm
 
 DESCRIPTION = "r(d) = w d^2 + v log(d^2 + alpha) vs purely quadratic costs on the arm: final precision (mm), success"
 CHAPTER = "14_claims"
-SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm7", "minigps_book/ch14.py")
+SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm_learning.py", "minigps_worlds/arm7", "minigps_book/ch14.py")
 TASKS = ("ring", "lego")
 COSTS = ("paper's r(d)", "quadratic, same w", "quadratic, same drop")
 SEEDS = range(3)
