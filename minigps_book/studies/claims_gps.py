@@ -1,6 +1,6 @@
 """Chapter 14, claims 4 and 5 (Section V, V-B) on the arm's ring with chapter 13's set-up
 (``minigps_worlds.arm_policy``: 4 training corners of an 8 x 8 cm square, 5 test positions inside,
-one start per target, 8.5 cm above it, the paper's 2 x 40 network, ``arm_policy.settings()``).
+one start per target, ``learning.ARM_START`` (8 cm) above it, the paper's 2 x 40 network, ``arm_policy.settings()``).
 
 Three methods, one seed each (a GPS run is about a minute of CPU; the uncertainty shown is the
 trials' 95 % interval, not the seeds'):
@@ -21,7 +21,7 @@ from minigps_worlds import arm_policy as ap
 
 DESCRIPTION = "GPS with and without synthetic samples vs plain imitation on the arm's ring: test successes, policy KL"
 CHAPTER = "14_claims"
-SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm7", "minigps_worlds/arm_policy.py",
+SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm_learning.py", "minigps_worlds/arm7", "minigps_worlds/arm_policy.py",
            "minigps_book/ch14.py")
 TASK = "ring"
 METHODS = ("gps", "gps, no synthetic", "imitation")

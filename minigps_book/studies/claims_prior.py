@@ -16,7 +16,7 @@ Two parts, per seed:
   (the appended processes are independent, so this is the m-dim wrapper's distribution).
 - ``part="learn"``: learning runs (``ch14.learning_run``, the arm recipe with each fit, budget
   BUDGET samples, stopped at the first 5/5 test rollouts, test seeds 30000 + 100 seed + 0..4),
-  m in LEARN_MS, seeds LEARN_SEEDS (fewer than the model part's: each costs 5-20 s of CPU).
+  m in LEARN_MS, seeds LEARN_SEEDS (fewer than the model part's: each costs 5-60 s of CPU).
 
 Samples to a model error: the smallest N in NS whose error is at most THRESHOLD (chosen after a
 first look at seed 99, which is not in the study).
@@ -33,13 +33,13 @@ from minigps_worlds.learning import ARM_RECIPE, arm_cost, arm_env, arm_start_con
 
 DESCRIPTION = "GMM prior vs plain per-step regression on the ring with m irrelevant state dims: model error and success"
 CHAPTER = "14_claims"
-SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm7", "minigps_book/ch14.py")
+SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm_learning.py", "minigps_worlds/arm7", "minigps_book/ch14.py")
 TASK = "ring"
 MS = (0, 30, 90)
 NS = (2, 3, 5, 8, 12, 20, 40, 80)
 LEARN_MS = (0, 90)
-SEEDS = range(5)
-LEARN_SEEDS = range(4)
+SEEDS = range(3)  # 5 and 4 on the old recipe; cut to 3 and 1 for the re-run on the final one (time)
+LEARN_SEEDS = range(1)
 BUDGET = 50
 THRESHOLD = 0.5
 N_TEST = 10
