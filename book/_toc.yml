@@ -23,4 +23,5 @@ parts:
       - file: 11_arm_tasks
       - file: 12_robustness
       - file: 13_arm_policies
+      - file: 14_claims
       - file: 15_beyond

@@ -46,6 +46,10 @@
   capture_offset: 2
 13_arm_policies:
   block_sensitivity: 3
+14_claims:
+  relative_error: 3
+  predict: 2
+  quadratic_weight: 2
 15_beyond:
   covariance_step: 4
   my_task: 6
