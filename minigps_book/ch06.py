@@ -25,7 +25,15 @@ def same_iteration(got, want):
     if len(got.X) != len(want.X):
         return f"state.X holds {len(got.X)} trajectories, expected {len(want.X)}"
     pairs += [("X", np.array(got.X), np.array(want.X)), ("U", np.array(got.U), np.array(want.U))]
+    return first_mismatch(pairs)
+
+
+def first_mismatch(pairs):
+    """The first of ``pairs`` ((name, got, want), ...) whose arrays are missing, of another shape or
+    not close (rtol 1e-6, atol 1e-8), in words; None if every pair agrees."""
     for name, a, b in pairs:
+        if a is None:
+            return f"{name} is missing"
         a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
         if a.shape != b.shape:
             return f"{name} has shape {a.shape}, expected {b.shape}"

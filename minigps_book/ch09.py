@@ -12,6 +12,7 @@ import numpy as np
 from minigps_worlds import rollout
 from minigps_worlds.learning import RECIPE
 
+from .ch06 import first_mismatch
 from .intervals import rate
 from .studies._gps2d import (CENTRE, CM, HALF, ITERATIONS, SETTINGS as _CHANGES, SHARED_HALF, SHARED_START,
                              TEST, TEST_T, TRAIN, TRAIN_T, TRIALS, MeanAction, environment, samples_until_within,
@@ -107,12 +108,4 @@ def same_gps_iteration(got, want):
         pairs += [(f"states[{i}].{f}", getattr(g, f), getattr(w, f)) for f in ("lam", "eta", "epsilon", "n_samples")]
     pairs += [("policy.Sigma_pi", g_pol.Sigma_pi, w_pol.Sigma_pi)]
     pairs += [(f"policy.mean.{f}", getattr(g_pol.mean, f, None), getattr(w_pol.mean, f)) for f in ("A", "b")]
-    for name, a, b in pairs:
-        if a is None:
-            return f"{name} is missing"
-        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-        if a.shape != b.shape:
-            return f"{name} has shape {a.shape}, expected {b.shape}"
-        if not np.allclose(a, b, rtol=1e-6, atol=1e-8):
-            return f"{name} differs (max abs error {np.abs(a - b).max():.2g})"
-    return None
+    return first_mismatch(pairs)
