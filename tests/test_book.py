@@ -47,12 +47,18 @@ def clean_env(**extra):
 
 
 def nbval_cmd(mode, *paths):
-    return [PY, "-m", "pytest", mode, "--nbval-current-env", "-p", "no:cacheprovider", "-q",
-            "-o", "addopts=", "-rf", *map(str, paths)]
+    # minigps_book.nbval_retry: a kernel that dies while starting (a port taken by the other nbval
+    # run in between, jupyter_client issue 487) is started again instead of failing its notebook
+    return [PY, "-m", "pytest", mode, "--nbval-current-env", "-p", "no:cacheprovider",
+            "-p", "minigps_book.nbval_retry", "-q", "-o", "addopts=", "-rfE", *map(str, paths)]
 
 
 def tail(text, n=60):
-    return "\n".join(text.splitlines()[-n:])
+    """The last n lines, after every line pytest's summary starts with FAILED or ERROR (which
+    notebooks failed is the first thing to know, and a long traceback pushes it out of view)."""
+    lines = text.splitlines()
+    verdicts = [line for line in lines if line.startswith(("FAILED ", "ERROR "))]
+    return "\n".join(verdicts[:40] + ["..."] + lines[-n:]) if verdicts else "\n".join(lines[-n:])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -765,6 +771,36 @@ def test_end_to_end_on_a_synthetic_notebook(tmp_path):
         assert (proc.returncode == 0) == (not failed), tail(out)
         if name == "strict":  # the unsolved chapter fails where its verdicts differ
             assert "double: not implemented yet" in out and "all 5 cases passed" in out
+
+
+def test_a_kernel_that_dies_while_starting_is_started_again(tmp_path):
+    """minigps_book.nbval_retry on a real kernel that dies at start (an argument ipykernel rejects,
+    as a kernel dies whose port another process took): once is retried, every time fails with the
+    kernel's own stderr in the error."""
+    nb = new_notebook(cells=[new_code_cell("print(1 + 1)", execution_count=1,
+                                           outputs=[new_output("stream", name="stdout", text="2\n")])])
+    bookutils.write(nb, tmp_path / "one.ipynb")
+    (tmp_path / "die_first.py").write_text(
+        "import os\n"
+        "import minigps_book.nbval_retry as retry\n"
+        "_start, _calls = retry._original_start, []\n"
+        "def dying(*args, **kwargs):\n"
+        "    _calls.append(1)\n"
+        "    if len(_calls) <= int(os.environ['DIE_TIMES']):\n"
+        "        kwargs = {**kwargs, 'extra_arguments': ['--no-such-flag']}\n"
+        "    return _start(*args, **kwargs)\n"
+        "retry._original_start = dying\n")
+    cmd = nbval_cmd("--nbval", "one.ipynb") + ["-p", "die_first"]
+    procs = {times: subprocess.Popen(cmd, cwd=tmp_path, text=True, stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT,
+                                     env=clean_env(DIE_TIMES=str(times), PYTHONPATH=os.pathsep.join(
+                                         [str(tmp_path), os.environ.get("PYTHONPATH", "")])))
+             for times in (1, 3)}
+    out = {times: proc.communicate(timeout=300)[0] for times, proc in procs.items()}
+    assert procs[1].returncode == 0 and "1 passed" in out[1], tail(out[1])
+    assert "attempt 1 of 3, trying again" in out[1] and "--no-such-flag" in out[1], tail(out[1])
+    assert procs[3].returncode != 0 and "kernel failed to start 3 times" in out[3], tail(out[3])
+    assert "unrecognized arguments: --no-such-flag" in out[3], tail(out[3])
 
 
 # ---------------------------------------------------------------------------------------------
