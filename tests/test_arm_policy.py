@@ -87,9 +87,23 @@ def test_settings_are_the_arm_recipe_with_gps_knobs():
     s = ap.settings()
     for field in ("epsilon", "n_samples", "adaptive_epsilon", "adaptive_samples", "n_min", "n_max"):
         assert getattr(s, field) == getattr(learning.ARM_RECIPE, field)
-    assert (s.iterations, s.inner, s.alpha, s.lam0, s.n_synthetic) == (ap.ITERATIONS, 2, 1.0, 0.01, 50)
+    assert (s.iterations, s.inner, s.alpha, s.lam0, s.n_synthetic) == (ap.ITERATIONS, *(ap.GPS[k] for k in (
+        "inner", "alpha", "lam0", "n_synthetic")))
     assert ap.settings(iterations=3).iterations == 3
 
+
+def test_the_policy_term_does_not_stall_the_trajectory_step():
+    """With the arm's lambda_0 and alpha the second iteration's trajectory step uses its KL bound
+    (epsilon 1000 nats by then); with chapter 09's 2D values (lambda_0 0.01, alpha 1) the policy
+    term holds every controller within a tenth of it: the stall measured in arm_policy's comment."""
+    env = ap.task_env("lego", shared_start=False)
+    kl = {}
+    for name, knobs in (("arm", {}), ("2D", dict(lam0=0.01, alpha=1.0))):
+        small = ap.network(env, np.random.default_rng(0), iterations=300)
+        result = ap.run_gps(env, 0, ap.settings(iterations=2, **knobs), policy=small)
+        rows = [r for r in result.history.rows if r.iteration == 1]
+        kl[name] = [r.kl / r.epsilon for r in rows]
+    assert min(kl["arm"]) > 0.5 and max(kl["2D"]) < 0.1, kl
 
 def test_run_gps_one_iteration_trains_the_paper_network():
     env = ap.task_env("ring", shared_start=False)

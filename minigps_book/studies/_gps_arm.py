@@ -7,9 +7,10 @@ import time
 
 import numpy as np
 
+from minigps.trajopt import TrainingError
 from minigps_worlds import arm_policy as ap
 
-SHORT_ITERATIONS = 6
+SHORT_ITERATIONS = 10
 
 
 class _Timed:
@@ -46,9 +47,14 @@ def run(spec):
     if method in ("gps", "short"):
         clock = {"network": 0.0}
         iterations = ap.ITERATIONS if method == "gps" else SHORT_ITERATIONS
-        result = ap.run_gps(env, seed, ap.settings(iterations=iterations), wrap=lambda m: _Timed(m, clock))
+        try:
+            result, stopped = ap.run_gps(env, seed, ap.settings(iterations=iterations),
+                                         wrap=lambda m: _Timed(m, clock)), None
+        except TrainingError as e:  # a failed iteration: keep (and test) the iterations before it
+            result, stopped = e.result, str(e).split(" (the exception")[0]
         train_s = time.process_time() - t0
         out = {**_curve(result.history), "train_s": round(train_s, 1), "network_s": round(clock["network"], 1),
+               "stopped": stopped,
                "samples_until_within": ap.samples_until_within(result.history),
                "policy_kl": [round(float(v), 3) for v in result.history.column("policy_kl")]}
         if method == "short":

@@ -15,10 +15,12 @@ settings with GPS's knobs, the paper's 2 x 40 soft-rectifier network. Methods:
   Fig. "gpsresults"); each controller tested at its own corner with the same 20 trials.
 - ``centre`` (lego): one linear-Gaussian controller learned at the centre (condition 4) by
   trajectory optimization, tested at all 9 positions: it fails at the corners (the region needs a policy).
-- ``short`` (lego): a 6-iteration GPS run tested with the first 5 trials at the test positions,
+- ``short`` (lego): a 10-iteration GPS run tested with the first 5 trials at the test positions,
   seeds 0 and 1 (the chapter runs seed 0 live and asserts it against these).
-One seed per configuration (each GPS run is about a minute of CPU, its test another 20 s; the
-machine is shared): the 20 trials per position measure the policy, not the spread over seeds.
+Seeds 0, 1, 2 for GPS and trajectory optimization alone (each GPS run is about a minute of CPU,
+its test another 25 s): the 20 trials per position measure one policy, the seeds the spread from
+training; ``centre`` uses seed 0. A GPS run whose iteration fails (``trajopt.TrainingError``) is
+tested on the iterations before it and says so in ``stopped``.
 Start: one per target (``shared_start`` False; chapter 11's recipe start, 8 cm above each
 target): the shared start of the paper is ``gps_arm_start``.
 """
@@ -29,6 +31,7 @@ from minigps_book.studies._gps_arm import SHORT_ITERATIONS, run  # noqa: F401  (
 
 DESCRIPTION = "GPS on the arm: Table II (20 trials per position), learning curves against trajectory optimization"
 CHAPTER = "13_arm_policies"
+SEEDS = (0, 1, 2)  # GPS and trajectory optimization alone; arm_policy's GPS knobs were chosen on seeds 0, 1, 10, 11
 SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm_learning.py", "minigps_worlds/arm7", "minigps_worlds/arm_policy.py")
 
 
@@ -36,9 +39,9 @@ def specs(reduced=False):
     short = [{"task": "lego", "method": "short", "perturbation_cm": 0.0, "seed": s} for s in (0, 1)]
     if reduced:
         return short[:1]
-    runs = [{"task": t, "method": "gps", "perturbation_cm": p, "seed": 0}
-            for t, p in (("lego", 0.0), ("ring", 0.0), ("ring", 1.0))]
-    runs += [{"task": t, "method": "trajopt", "perturbation_cm": 0.0, "seed": 0} for t in ("lego", "ring")]
+    runs = [{"task": t, "method": "gps", "perturbation_cm": p, "seed": s}
+            for t, p in (("lego", 0.0), ("ring", 0.0), ("ring", 1.0)) for s in SEEDS]
+    runs += [{"task": t, "method": "trajopt", "perturbation_cm": 0.0, "seed": s} for t in ("lego", "ring") for s in SEEDS]
     runs += [{"task": "lego", "method": "centre", "perturbation_cm": 0.0, "seed": 0}]
     return runs + short
 
