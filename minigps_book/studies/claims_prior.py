@@ -16,7 +16,7 @@ Two parts, per seed:
   (the appended processes are independent, so this is the m-dim wrapper's distribution).
 - ``part="learn"``: learning runs (``ch14.learning_run``, the arm recipe with each fit, budget
   BUDGET samples, stopped at the first 5/5 test rollouts, test seeds 30000 + 100 seed + 0..4),
-  m in LEARN_MS, seeds LEARN_SEEDS (fewer than the model part's: each costs 5-60 s of CPU).
+  m in LEARN_MS, seeds LEARN_SEEDS (each run costs 10-120 s of CPU, the m = 90 ones the most).
 
 Samples to a model error: the smallest N in NS whose error is at most THRESHOLD (chosen after a
 first look at seed 99, which is not in the study).
@@ -38,8 +38,8 @@ TASK = "ring"
 MS = (0, 30, 90)
 NS = (2, 3, 5, 8, 12, 20, 40, 80)
 LEARN_MS = (0, 90)
-SEEDS = range(3)  # 5 and 4 on the old recipe; cut to 3 and 1 for the re-run on the final one (time)
-LEARN_SEEDS = range(1)
+SEEDS = range(3)  # 5 and 4 on the old recipe; 3 and 3 on the final one (the learning part first had 1)
+LEARN_SEEDS = range(3)
 BUDGET = 50
 THRESHOLD = 0.5
 N_TEST = 10
@@ -127,7 +127,9 @@ def table(result):
             lines.append(f"{33 + m:4d} {fit:11s}" + "".join(f"  {np.median(r):6.3f}" for r in e)
                          + "  " + ", ".join("-" if v is None else str(v) for v in need))
     lines.append("")
-    lines.append(f"learning runs (budget {BUDGET} samples): solved, 95 % interval; samples to 5/5; final distance cm")
+    seeds = sorted({r["spec"]["seed"] for r in result.select(part="learn")})
+    lines.append(f"learning runs (budget {BUDGET} samples, seeds {', '.join(map(str, seeds))}): solved, 95 % interval "
+                 "pooled over seeds; samples to 5/5 (- unsolved); training samples' final distance")
     for m in LEARN_MS:
         for fit in ch14.FITS:
             runs = result.select(part="learn", m=m, fit=fit)
@@ -135,11 +137,12 @@ def table(result):
                 continue
             k = sum(r["result"]["solved"] for r in runs)
             s = [r["result"]["samples"] for r in runs]
-            d = [100 * r["result"]["curve"][-1]["distance"] for r in runs if r["result"]["curve"]]
+            d = [100 * r["result"]["curve"][-1]["distance"] if r["result"]["curve"] else None for r in runs]
             fails = sum(r["result"]["error"] is not None for r in runs)
-            lines.append(f"{33 + m:4d} {fit:11s} solved {rate(k, len(runs))}, samples "
-                         + ", ".join("-" if v is None else str(v) for v in s)
-                         + f"; final distance median {np.median(d):.1f} cm" + (f"; {fails} runs failed" if fails else ""))
+            lines.append(f"{33 + m:4d} {fit:11s} solved {rate(k, len(runs))}, samples per seed "
+                         + ", ".join("-" if v is None else str(v) for v in s) + "; final distance per seed "
+                         + ", ".join("-" if v is None else f"{v:.1f}" for v in d) + " cm"
+                         + (f"; {fails} runs failed" if fails else ""))
     return "\n".join(lines)
 
 
@@ -154,3 +157,21 @@ def plot(result, ax):
     ax.set(xlabel="samples N of the current controller", ylabel="held-out one-step error (relative)", yscale="log",
            title="GMM prior vs per-step regression: stored study")
     ax.legend(fontsize=7, ncol=2)
+
+
+def plot_learning(result, ax):
+    """Every learning run: the training samples' mean final distance (cm) against samples used,
+    colour = dX (as in ``plot``), line = fit, one line per seed; a star where a run passed 5/5 tests."""
+    for m in LEARN_MS:
+        j = MS.index(m)
+        for fit, ls in (("prior", "-"), ("regression", "--")):
+            for i, r in enumerate(result.select(part="learn", m=m, fit=fit)):
+                curve = r["result"]["curve"]
+                x, y = [c["samples"] for c in curve], [100 * c["distance"] for c in curve]
+                ax.plot(x, y, ls, color=f"C{j}", lw=1.2, alpha=0.8, label=f"dX = {33 + m}, {fit}" if i == 0 else None)
+                if r["result"]["solved"]:
+                    ax.plot(x[-1], y[-1], "*", color=f"C{j}", ms=10, mec="k", mew=0.5)
+    seeds = sorted({r["spec"]["seed"] for r in result.select(part="learn")})
+    ax.set(xlabel="samples used", ylabel="training samples' final distance (cm)", yscale="log",
+           title=f"learning runs, seeds {', '.join(map(str, seeds))} (star: 5/5 tests passed)")
+    ax.legend(fontsize=7)
