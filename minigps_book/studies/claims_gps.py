@@ -2,8 +2,9 @@
 (``minigps_worlds.arm_policy``: 4 training corners of an 8 x 8 cm square, 5 test positions inside,
 one start per target, ``learning.ARM_START`` (8 cm) above it, the paper's 2 x 40 network, ``arm_policy.settings()``).
 
-Three methods, one seed each (a GPS run is about a minute of CPU; the uncertainty shown is the
-trials' 95 % interval, not the seeds'):
+Three methods, SEEDS seeds each (a GPS run is one to two minutes of CPU); success rates are pooled
+over the seeds' trials with a 95 % interval, and listed per seed beside them (the pooled interval
+treats the trials as independent, so it understates how much the seeds differ):
 - "gps": constrained GPS (Algorithm 1) with 50 synthetic states per controller and step (V-B);
 - "gps, no synthetic": the same with ``n_synthetic=0`` (the real samples' states only);
 - "imitation": the controllers trained alone by trajectory optimization, then one network fitted
@@ -25,7 +26,7 @@ SOURCES = ("minigps", "minigps_worlds/learning.py", "minigps_worlds/arm_learning
            "minigps_book/ch14.py")
 TASK = "ring"
 METHODS = ("gps", "gps, no synthetic", "imitation")
-SEEDS = range(1)
+SEEDS = range(3)  # one seed on the first run
 TRIALS = range(10)
 
 
@@ -56,23 +57,29 @@ def run(spec):
 
 
 def table(result):
-    lines = [f"{'method':18s} | test positions: stochastic, mean action (95 %), median final error mm | "
-             f"training positions: stochastic, mean action | policy KL per seed"]
+    seeds = sorted({r["spec"]["seed"] for r in result.runs})
+    keys = ("stochastic_test", "mean_test", "stochastic_train", "mean_train")
+    lines = [f"seeds {', '.join(map(str, seeds))}: successes pooled over the seeds' trials (95 %)",
+             f"{'method':18s} | " + " | ".join(f"{k.replace('_', ', '):22s}" for k in keys)]
     for m in METHODS:
         runs = [r["result"] for r in result.select(method=m)]
-        if not runs:
-            continue
-        nt, nr = sum(r["trials_test"] for r in runs), sum(r["trials_train"] for r in runs)
-        st, mt = sum(r["stochastic_test"] for r in runs), sum(r["mean_test"] for r in runs)
-        sr, mr = sum(r["stochastic_train"] for r in runs), sum(r["mean_train"] for r in runs)
-        mm = np.median([r["mean_test_mm"] for r in runs])
-        lines.append(f"{m:18s} | {rate(st, nt)}, {rate(mt, nt)}, {mm:.1f} mm | {rate(sr, nr)}, {rate(mr, nr)} | "
-                     + ", ".join(f"{r['policy_kl']:.1f}" for r in runs))
+        if runs:
+            cells = [rate(sum(r[k] for r in runs), sum(r["trials_" + k.split("_")[1]] for r in runs)) for k in keys]
+            lines.append((f"{m:18s} | " + " | ".join(f"{c:22s}" for c in cells)).rstrip())
+    lines += ["", "per seed: test successes (stochastic, mean action); median final error at the test positions "
+              "(stochastic, mean action); policy KL"]
+    for m in METHODS:
+        for run in result.select(method=m):
+            r = run["result"]
+            lines.append(f"{m:18s} seed {run['spec']['seed']}: {r['stochastic_test']}/{r['trials_test']}, "
+                         f"{r['mean_test']}/{r['trials_test']}; {r['stochastic_test_mm']:.1f}, {r['mean_test_mm']:.1f} mm; "
+                         f"KL {r['policy_kl']:.1f}")
     return "\n".join(lines)
 
 
 def plot(result, ax):
-    """Test-position success rate (stochastic policy and mean action) with 95 % intervals per method."""
+    """Test-position success rate (stochastic policy and mean action) per method: pooled over the
+    seeds with its 95 % interval (error bar) and each seed's own rate (small dots beside it)."""
     from minigps_book.intervals import wilson
     for j, key in enumerate(("stochastic_test", "mean_test")):
         for i, m in enumerate(METHODS):
@@ -81,8 +88,11 @@ def plot(result, ax):
                 continue
             k, n = sum(r[key] for r in runs), sum(r["trials_test"] for r in runs)
             lo, hi = wilson(k, n)
-            ax.errorbar(i + (j - 0.5) * 0.25, k / n, yerr=[[k / n - lo], [hi - k / n]], fmt="o", color=f"C{j}",
-                        capsize=3, label=key.replace("_test", "") if i == 0 else None)
+            x = i + (j - 0.5) * 0.3
+            ax.errorbar(x, k / n, yerr=[[k / n - lo], [hi - k / n]], fmt="o", color=f"C{j}", capsize=3,
+                        label=key.replace("_test", "") + " (pooled, 95 %)" if i == 0 else None)
+            ax.plot(x + 0.06 + 0.03 * np.arange(len(runs)), [r[key] / r["trials_test"] for r in runs], ".",
+                    color=f"C{j}", alpha=0.6, label="each seed" if i == 0 and j == 1 else None)
     ax.set_xticks(range(len(METHODS)), METHODS)
-    ax.set(ylabel="success at the test positions (95 %)", ylim=(-0.05, 1.05), title="GPS vs imitation: stored study")
-    ax.legend()
+    ax.set(ylabel="success at the test positions", ylim=(-0.05, 1.05), title="GPS vs imitation: stored study")
+    ax.legend(fontsize=8)
