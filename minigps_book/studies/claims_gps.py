@@ -12,10 +12,12 @@ treats the trials as independent, so it understates how much the seeds differ):
 Tests: ``arm_policy.test`` (seeded trials with a 0.005 rad start perturbation), the stochastic
 policy and its mean action, TRIALS trials per position, at the 5 test and the 4 training
 positions; the final policy KL: ``ch14.policy_kl_on_samples`` (sum over t, mean over the four
-controllers, on 5 fresh rollouts of each).
+controllers, on 5 fresh rollouts of each). A GPS run whose iteration fails (``trajopt.TrainingError``)
+is tested on the iterations before it and says so in ``stopped`` (as ``gps_arm``).
 """
 import numpy as np
 
+from minigps.trajopt import TrainingError
 from minigps_book import ch14
 from minigps_book.intervals import rate
 from minigps_worlds import arm_policy as ap
@@ -41,11 +43,15 @@ def run(spec):
     rng = np.random.default_rng(spec["seed"])
     if spec["method"] == "imitation":
         policy, controllers, _ = ch14.imitation(env, spec["seed"], ap.settings(), ap.TRAIN, ap.network(env, rng))
+        stopped = None
     else:
         n_syn = 0 if spec["method"] == "gps, no synthetic" else ap.settings().n_synthetic
-        result = ap.run_gps(env, spec["seed"], ap.settings(n_synthetic=n_syn))
+        try:
+            result, stopped = ap.run_gps(env, spec["seed"], ap.settings(n_synthetic=n_syn)), None
+        except TrainingError as e:  # a failed iteration: test the iterations before it (as gps_arm)
+            result, stopped = e.result, str(e).split(" (the exception")[0]
         policy, controllers = result.policy, result.controllers
-    out = {"policy_kl": round(ch14.policy_kl_on_samples(env, policy, controllers, ap.TRAIN,
+    out = {"stopped": stopped, "policy_kl": round(ch14.policy_kl_on_samples(env, policy, controllers, ap.TRAIN,
                                                         np.random.default_rng(20_000 + spec["seed"])), 3)}
     for name, pi in (("stochastic", policy), ("mean", ap.MeanAction(policy))):
         for where, conds in (("test", ap.TEST), ("train", ap.TRAIN)):
@@ -73,7 +79,7 @@ def table(result):
             r = run["result"]
             lines.append(f"{m:18s} seed {run['spec']['seed']}: {r['stochastic_test']}/{r['trials_test']}, "
                          f"{r['mean_test']}/{r['trials_test']}; {r['stochastic_test_mm']:.1f}, {r['mean_test_mm']:.1f} mm; "
-                         f"KL {r['policy_kl']:.1f}")
+                         f"KL {r['policy_kl']:.1f}" + (f" (stopped: {r['stopped']})" if r.get("stopped") else ""))
     return "\n".join(lines)
 
 
