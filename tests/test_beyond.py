@@ -227,3 +227,41 @@ def test_check_observation_catches_an_input_that_mixes_rows():
     assert ch15.check_observation(ch15.blind(env), env, out=lines.append)
     assert lines[-1] == "  the input does not carry the target"
     assert not ch15.check_observation(lambda X: X - X.mean(0), env, out=lines.append)
+
+
+def test_shared_start_hides_the_target_until_contact():
+    """Chapter 15's shared start (``beyond_blind``): every target starts from the same joint angles,
+    so the blind input at t = 0 is the same everywhere (chapter 09's own start poses differ); a
+    policy of the joint angles alone follows one path until the peg touches a fixture, and
+    ``tip_paths`` finds the split no earlier than that contact; a policy aiming at each target
+    splits at once."""
+    from minigps_book.studies import beyond_blind
+    from minigps_book.studies._beyond import environment
+    env = beyond_blind.shared_environment(3.0)
+    o = ch15.blind(env)
+    X0 = np.array([env.reset(c, np.random.default_rng(0)) for c in range(len(env.conditions))])
+    assert np.array_equal(o(X0), np.repeat(o(X0[:1]), len(X0), axis=0))
+    assert not np.allclose(X0[0, env.index["point_err"]], X0[1, env.index["point_err"]])
+    own = environment(half=np.array([3.0, 1.5]) * 0.01)
+    Y0 = np.array([own.reset(c, np.random.default_rng(0)) for c in range(len(own.conditions))])
+    assert not np.allclose(Y0[0, env.index["q"]], Y0[1, env.index["q"]])   # the start pose leaks the target
+
+    q_idx, v_idx = env.index["q"], env.index["qdot"]
+
+    def pd_to(points):   # torques that drive the tip towards points[c] (one per condition) or one point
+        goals = [env.arm.ik(p, env.target_angle, env.scene.tip_local, elbow=-1) for p in points]
+
+        def policy(X):
+            g = goals[env.condition] if len(goals) > 1 else goals[0]
+            return 8.0 * (g - X[:, q_idx]) - 1.0 * X[:, v_idx]
+        return policy
+
+    below = beyond_blind.START - np.array([0.0, 0.12])             # straight down, past every slot floor
+    blind_paths = beyond_blind.tip_paths(env, pd_to([below]))
+    assert None not in blind_paths["first_contact"]
+    assert blind_paths["split"] is not None and blind_paths["split"] >= min(blind_paths["first_contact"])
+    P = np.array(blind_paths["paths"])
+    before = min(blind_paths["first_contact"])
+    assert np.array_equal(P[:, :before], np.repeat(P[:1, :before], len(P), axis=0))
+    aiming = beyond_blind.tip_paths(env, pd_to([env.conditions[c] + np.array([0, 0.03]) for c in range(len(env.conditions))]))
+    assert aiming["split"] is not None and aiming["split"] < before
