@@ -3,8 +3,8 @@ from ONE start pose shared by every target, so that only contact can tell the ta
 
 GPS as chapter 09 (4 training corners, 10 iterations, a network policy) on regions of half-width
 0.5, 1, 2 and 3 cm in x (half as much in y), every rollout starting from one pose 9 cm straight
-above the region's centre (``START``: the same joint angles whatever the target; chapter 09's shared
-start, 2 cm to the left, reached the corners less well); the controllers know their target; the policy sees the state ("sees") or the
+above the region's centre (``START``: the same joint angles whatever the target; symmetric about
+the region, so that no target is favoured, unlike chapter 09's shared start 2 cm to the left); the controllers know their target; the policy sees the state ("sees") or the
 state without p - p* ("blind": joint angles and velocities, the points' velocities, the previous
 torque). "controllers": trajectory optimisation alone (``learning.learn``, the same 10 iterations,
 no policy), to tell whether the controllers themselves reach the corners from the shared start.
@@ -119,8 +119,8 @@ def table(result):
         for s in SEEDS:
             row = [pooled(result, p, h, seed=s) for p in POLICIES]
             c = pooled(result, "controllers", h, key="train", seed=s)
-            lines.append(f"{h:7.0f} cm | {s:4d} | {row[0][0]:19d} | {row[1][0]:20d} | {c[0]:3d}")
-        lines.append(f"{h:7.0f} cm | all  | " + " | ".join(f"{rate(*pooled(result, p, h)):>19s}" for p in POLICIES)
+            lines.append(f"{h:7g} cm | {s:4d} | {row[0][0]:19d} | {row[1][0]:20d} | {c[0]:3d}")
+        lines.append(f"{h:7g} cm | all  | " + " | ".join(f"{rate(*pooled(result, p, h)):>19s}" for p in POLICIES)
                      + f" | {rate(*pooled(result, 'controllers', h, key='train'))}")
     return "\n".join(lines)
 
@@ -142,7 +142,8 @@ def plot(result, ax, contrast=None):
             y = np.array([k / n for k, n in k_n])
             lo_hi = np.array([wilson(k, n) for k, n in k_n])
             x = np.array(spreads) * (1 + 0.03 * (2 * j - 1))
-            ax.errorbar(x, y, yerr=[y - lo_hi[:, 0], lo_hi[:, 1] - y], marker="o", capsize=3, color=f"C{j}",
+            err = np.maximum([y - lo_hi[:, 0], lo_hi[:, 1] - y], 0.0)   # >= 0 where k = n rounds the bound below 1
+            ax.errorbar(x, y, yerr=err, marker="o", capsize=3, color=f"C{j}",
                         linestyle=style, label=f"policy {'sees' if p == 'sees' else 'blind to'} the target, {where}")
     ticks = sorted(set(spreads_of(result)) | set(own))
     ax.set(xscale="log", xticks=ticks, xticklabels=[f"{h:g}" for h in ticks], ylim=(-0.05, 1.05),
