@@ -105,6 +105,7 @@ def test_the_policy_term_does_not_stall_the_trajectory_step():
         kl[name] = [r.kl / r.epsilon for r in rows]
     assert min(kl["arm"]) > 0.5 and max(kl["2D"]) < 0.1, kl
 
+
 def test_run_gps_one_iteration_trains_the_paper_network():
     env = ap.task_env("ring", shared_start=False)
     small = ap.network(env, np.random.default_rng(0), iterations=20)
