@@ -83,6 +83,30 @@ def test_trial_without_start_noise_is_arm7_rollout_and_seeded():
     assert np.all(b1["X"][0, env.index["qdot"]] == 0)
 
 
+
+def test_training_resets_perturb_the_start_as_a_trial_does():
+    env = ap.task_env("lego", shared_start=False)
+    train = ap.training_env(env)  # the lego trains from the test's start distribution
+    assert isinstance(train, ap.PerturbedStart) and train.start_noise == ap.START_NOISE
+    assert ap.training_env(ap.task_env("ring", shared_start=False)).__class__ is ArmEnv  # the ring does not
+    assert ap.training_env(env, 0.0) is env
+    # the same draw as a test trial's start (the trial draws the policy's noise only after it)
+    ctrl = learning.arm_start_controller(env, 6)
+    first = ap.trial(env, ctrl, 6, seed=4)["X"][0]
+    assert np.array_equal(train.reset(6, np.random.default_rng(4)), first)
+    # Monte Carlo: the start angles' spread is START_NOISE per joint, the arm at rest
+    rng = np.random.default_rng(0)
+    dq = np.array([train.reset(6, rng)[env.index["q"]] - env.start_q(6) for _ in range(400)])
+    assert np.allclose(dq.mean(axis=0), 0, atol=4 * ap.START_NOISE / 20)
+    assert np.allclose(dq.std(axis=0), ap.START_NOISE, rtol=0.15)
+    with pytest.raises(ValueError, match="own start perturbation"):
+        ap.trial(train, ctrl, 6, seed=4)
+    with pytest.raises(ValueError, match="already has a perturbed start"):
+        ap.training_env(train)
+    with pytest.raises(ValueError, match="start_noise"):
+        ap.PerturbedStart(env, -1.0)
+
+
 def test_settings_are_the_arm_recipe_with_gps_knobs():
     s = ap.settings()
     for field in ("epsilon", "n_samples", "adaptive_epsilon", "adaptive_samples", "n_min", "n_max"):

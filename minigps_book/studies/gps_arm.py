@@ -22,7 +22,10 @@ its test another 25 s): the 20 trials per position measure one policy, the seeds
 training; ``centre`` uses seed 0. A GPS run whose iteration fails (``trajopt.TrainingError``) is
 tested on the iterations before it and says so in ``stopped``.
 Start: one per target (``shared_start`` False; chapter 11's recipe start, 8 cm above each
-target): the shared start of the paper is ``gps_arm_start``.
+target): the shared start of the paper is ``gps_arm_start``. Training resets: ``arm_policy.run_gps``
+and ``run_trajopt`` learn on ``arm_policy.training_env``: on the lego every training reset perturbs
+the start joint angles as a test trial does (``TRAIN_START_NOISE``); the ring trains from the
+deterministic start.
 """
 import numpy as np
 

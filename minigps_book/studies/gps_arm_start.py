@@ -4,7 +4,8 @@ The same runs as ``gps_arm`` (``_gps_arm.run``: GPS and trajectory optimization 
 training corners, the GPS policy tested with 20 trials at all 9 positions) but every condition
 starts from one pose, the tool ``arm_policy.START_ABOVE`` above the centre's inserted pose
 (``task_env(shared_start=True)``), instead of 8 cm above its own target. The lego block, seed 0 (the ring from above its centre is chapter 11's failure mode: side approaches
-slide down beside the peg).
+slide down beside the peg). As in ``gps_arm``, the lego's training resets perturb the start joint
+angles as a test trial does (``arm_policy.training_env``).
 """
 from minigps_book.studies._gps_arm import run  # noqa: F401  (the runs)
 
