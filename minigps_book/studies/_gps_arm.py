@@ -1,7 +1,9 @@
 """Shared by the chapter 13 studies (``gps_arm``, ``gps_arm_start``): one run on the arm and its
 test, public APIs only (``minigps_worlds.arm_policy``). A spec: task ("lego" | "ring"), method
-("gps" | "short" | "trajopt" | "centre"), perturbation_cm (training fixture noise), start ("own": one
-start per target, "shared": the paper's one start pose), seed. See ``gps_arm``'s docstring.
+("gps" | "gps_fixed_start" | "short" | "trajopt" | "centre"), perturbation_cm (training fixture noise),
+start ("own": one start per target, "shared": the paper's one start pose), seed. See ``gps_arm``'s
+docstring. Every run trains on ``arm_policy.training_env`` (the task's ``TRAIN_START_NOISE``) but
+"gps_fixed_start": the "gps" run from the deterministic start.
 """
 import time
 
@@ -43,13 +45,16 @@ def run(spec):
     shared = spec.get("start", "own") == "shared"
     env = ap.task_env(task, shared_start=shared, perturbation=spec["perturbation_cm"] * ap.CM)
     test_env = ap.task_env(task, shared_start=shared)
+    start_noise = None  # the task's TRAIN_START_NOISE
+    if method == "gps_fixed_start":
+        method, start_noise = "gps", 0.0
     t0 = time.process_time()
     if method in ("gps", "short"):
         clock = {"network": 0.0}
         iterations = ap.ITERATIONS if method == "gps" else SHORT_ITERATIONS
         try:
             result, stopped = ap.run_gps(env, seed, ap.settings(iterations=iterations),
-                                         wrap=lambda m: _Timed(m, clock)), None
+                                         wrap=lambda m: _Timed(m, clock), start_noise=start_noise), None
         except TrainingError as e:  # a failed iteration: keep (and test) the iterations before it
             result, stopped = e.result, str(e).split(" (the exception")[0]
         train_s = time.process_time() - t0
@@ -66,7 +71,7 @@ def run(spec):
         out["test_s"] = round(time.process_time() - t0 - train_s, 1)
         return out
     conditions = ap.TRAIN if method == "trajopt" else (ap.TEST[0],)
-    result = ap.run_trajopt(env, seed, conditions=conditions)
+    result = ap.run_trajopt(env, seed, conditions=conditions, start_noise=start_noise)
     train_s = time.process_time() - t0
     out = {"train_s": round(train_s, 1), "samples_until_within": ap.samples_until_within(result.history,
                                                                                         len(conditions))}
