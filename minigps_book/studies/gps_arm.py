@@ -25,8 +25,9 @@ Start: one per target (``shared_start`` False; chapter 11's recipe start, 8 cm a
 target): the shared start of the paper is ``gps_arm_start``. Training resets: ``arm_policy.run_gps``
 and ``run_trajopt`` learn on ``arm_policy.training_env``: on the lego every training reset perturbs
 the start joint angles as a test trial does (``TRAIN_START_NOISE``); the ring trains from the
-deterministic start. ``gps_fixed_start`` (lego, seeds 0-2): the same GPS runs from the
-deterministic start, the set-up before that choice, for the comparison.
+deterministic start. For the comparison, the other choice on each task, seeds 0-2:
+``gps_fixed_start`` (lego: GPS from the deterministic start, the set-up before that choice) and
+``gps_perturbed_start`` (ring: GPS with the lego's perturbed training start).
 """
 import numpy as np
 
@@ -45,7 +46,8 @@ def specs(reduced=False):
         return short[:1]
     runs = [{"task": t, "method": "gps", "perturbation_cm": p, "seed": s}
             for t, p in (("lego", 0.0), ("ring", 0.0), ("ring", 1.0)) for s in SEEDS]
-    runs += [{"task": "lego", "method": "gps_fixed_start", "perturbation_cm": 0.0, "seed": s} for s in SEEDS]
+    runs += [{"task": t, "method": m, "perturbation_cm": 0.0, "seed": s}
+             for t, m in (("lego", "gps_fixed_start"), ("ring", "gps_perturbed_start")) for s in SEEDS]
     runs += [{"task": t, "method": "trajopt", "perturbation_cm": 0.0, "seed": s} for t in ("lego", "ring") for s in SEEDS]
     runs += [{"task": "lego", "method": "centre", "perturbation_cm": 0.0, "seed": 0}]
     return runs + short
