@@ -265,12 +265,31 @@ def _output_texts(output):
             yield value if isinstance(value, str) else "".join(value)
 
 
+_IMPORT = re.compile(r"^[ \t]*(?:from[ \t]+([\w.]+)[ \t]+import[ \t]+(\([^)]*\)|[^#\n]*)|import[ \t]+([^#\n]*))", re.M)
+_ATTRIBUTE = re.compile(r"(?<![\w.])[A-Za-z]\w*(?:\.\w+)*\.(_[A-Za-z0-9]\w*)")
+_PRIVATE = re.compile(r"^_[A-Za-z0-9]\w*$")
+
+
+def _private_names(source):
+    """The private names ``source`` reaches: module path parts and imported names with one leading
+    underscore (``from a._b import c``, ``from a import _b``, ``import a._b``) and attributes
+    (``env._x``); dunder names (``__version__``) are public. Strings and comments are skipped."""
+    code = re.sub(r"#[^\n]*", "", re.sub(r"(\"\"\"|\'\'\')[\s\S]*?\1|\"[^\"\n]*\"|'[^'\n]*'", "\"\"", source))
+    for m in _IMPORT.finditer(code):
+        module, names, plain = m.groups()
+        parts = (module or "").split(".") + re.split(r"[\s,()]+|\bas\b|\.", names or plain or "")
+        yield from (p for p in parts if _PRIVATE.match(p))
+    for m in _ATTRIBUTE.finditer(code):
+        yield m.group(1)
+
+
 def hygiene_problems(nb, role):
     """Ways ``nb`` breaks the book's notebook rules; ``role`` is "solution" or "chapter".
 
     Both: python3 kernelspec, a markdown ``# Title`` first cell, no empty code cells, every check
     cell starting with ``CHECK_LABEL``, no SVG
-    outputs, no stderr output, no memory addresses in outputs. Solutions also: code cells executed
+    outputs, no stderr output, no memory addresses in outputs, no private name in the code (an
+    imported module or name, or an attribute, whose name starts with one underscore). Solutions also: code cells executed
     in order 1..N, no error outputs except in cells marked to raise, at least one solution region,
     every region inside a function (indented), so that the chapter still runs top to bottom.
     Chapters: no solution markers left.
@@ -297,6 +316,9 @@ def hygiene_problems(nb, role):
         where = f"cell {number}"
         if not cell.source.strip():
             problems.append(f"{where}: empty code cell (delete it)")
+        private = sorted(set(_private_names(cell.source)))
+        if private:
+            problems.append(f"{where}: reaches a private name ({', '.join(private)}); use the public API")
         if is_check_cell(cell) and cell.source.split("\n", 1)[0] != CHECK_LABEL:
             problems.append(f"{where}: a check cell must start with the line {CHECK_LABEL!r} "
                             "(run book/label_checks.py)")

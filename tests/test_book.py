@@ -420,9 +420,10 @@ def test_rules_catch_the_usual_mistakes():
                    execution_count=7)]
     bad.cells[2].source = bad.cells[2].source.replace("    ###", "###").replace("    return", "return")
     bad.cells.append(new_code_cell(""))
+    bad.cells.append(new_code_cell("from minigps_book.studies import _beyond\nq = env._x  # not 'env._y'"))
     problems = "\n".join(bookutils.hygiene_problems(bad, "solution"))
     for phrase in ["kernelspec", "# Title", "order 1..N", "SVG", "stderr", "error output",
-                   "memory address", "top level", "empty code cell"]:
+                   "memory address", "top level", "empty code cell", "private name (_beyond, _x)"]:
         assert phrase in problems, phrase
     bad.cells[2].source = "x = 1"
     assert "no '### BEGIN SOLUTION'" in "\n".join(bookutils.hygiene_problems(bad, "solution"))
