@@ -287,10 +287,9 @@ def hygiene_problems(nb, role):
     """Ways ``nb`` breaks the book's notebook rules; ``role`` is "solution" or "chapter".
 
     Both: python3 kernelspec, a markdown ``# Title`` first cell, no empty code cells, every check
-    cell starting with ``CHECK_LABEL``, no SVG
-    outputs, no stderr output, no memory addresses in outputs, no private name in the code (an
-    imported module or name, or an attribute, whose name starts with one underscore). Solutions also: code cells executed
-    in order 1..N, no error outputs except in cells marked to raise, at least one solution region,
+    cell starting with ``CHECK_LABEL``, no SVG outputs, no stderr output, no memory addresses in
+    outputs, no private name in the code (an imported module or name, or an attribute, whose name
+    starts with one underscore). Solutions also: code cells executed in order 1..N, no error outputs except in cells marked to raise, at least one solution region,
     every region inside a function (indented), so that the chapter still runs top to bottom.
     Chapters: no solution markers left.
     """

@@ -83,7 +83,6 @@ def test_trial_without_start_noise_is_arm7_rollout_and_seeded():
     assert np.all(b1["X"][0, env.index["qdot"]] == 0)
 
 
-
 def test_training_resets_perturb_the_start_as_a_trial_does():
     env = ap.task_env("lego", shared_start=False)
     train = ap.training_env(env)  # the lego trains from the test's start distribution
