@@ -14,7 +14,7 @@ from minigps.trajopt import Settings, train
 
 # ---- the 7-DoF arm (Part II, chapter 11) -------------------------------------------------------
 # One recipe for every arm task (minigps_worlds.arm7): the Section VI cost, the inertia-scaled
-# start controller of chapter 10 (arm7.recipe.start_controller, omega 6 rad/s, noise beta 0.02 rad)
+# start controller of chapter 10 (arm7.recipe.start_controller, omega 6 rad/s, noise beta 0.025 rad)
 # and the loop's settings with both adaptive rules of IV-C on (N from 3, in [3, 6]; epsilon from
 # 200 nats, adapted in [0.1, 1000]). Task-specific terms only where the paper has them: the shoe
 # tree's waypoints (arm7.tasks.SHOE_WAYPOINTS) and the caps' wrist spin (SPIN).
@@ -65,12 +65,21 @@ from minigps.trajopt import Settings, train
 #   noise (beta Kp, ~0.03 N m) puts a 3 rad/s spin against the PD's damping thousands of nats
 #   away from the start controller, so the KL bound lets the spin grow only slowly (measured
 #   peak roll speeds 0.1-1.6 rad/s after 9 iterations). Unsolved: the caps' samples are x.
+#  third session (the 6 tasks x seeds 10-13 = 24 runs, budget 50; then validated on seeds 14-17):
+#   the recipe then (torque weight 1e-2, beta 0.02): 16 of 24, median 46 (seeds 14-17: 15 of 24,
+#   median 43.5); torque weight 1e-3: 19 of 24, median 37; 3e-4: 15 of 24, median 43.5;
+#   1e-3 + v 0.2: 17 of 24, median 40; + epsilon 400: 21 of 24, median 36; + epsilon 1000: 17, 39.5;
+#   + beta 0.03: 18 of 24, median 38.5; torque weight 1e-3 + beta 0.025 (this recipe): 21 of 24,
+#   median 27, and on the held-out seeds 14-17 20 of 24, median 30 (41 of 48 against 31 of 48);
+#   on seeds 10-17: + epsilon 300: 38 of 48, median 29.5; + N in [3, 4]: 37 of 48, median 27.5.
+#   A lighter torque penalty lets the KL-bounded steps spend their nats on the approach rather
+#   than on holding torques small; the slightly wider noise explores the last millimetres.
 # minigps_book/studies/arm_tasks.py has the declared seeds 0-2 (never used above).
 
 ARM_RECIPE = Settings(iterations=8, epsilon=200.0, n_samples=3, adaptive_epsilon=True, adaptive_samples=True,
                       n_min=3, n_max=6, eps_min=0.1, eps_max=1000.0)
-ARM_COST = dict(final_weight=10.0, torque_weight=1e-2, velocity_weight=1e-3, w=5.0, v=0.05, alpha=1e-5)
-ARM_NOISE = dict(omega=6.0, beta=0.02)
+ARM_COST = dict(final_weight=10.0, torque_weight=1e-3, velocity_weight=1e-3, w=5.0, v=0.05, alpha=1e-5)
+ARM_NOISE = dict(omega=6.0, beta=0.025)
 SPIN = dict(rate=3.1, weight=0.01, start=1.5)  # the caps: wrist roll at +3.1 rad/s (clockwise from above) from 1.5 s
 ARM_START = np.array([0.0, 0.0, 0.08])  # m: the start tool position minus its inserted one (8 cm)
 
