@@ -6,7 +6,7 @@ with a margin: the learned stochastic controller passes the scene's own ``env.su
 test rollouts (the study's test seeds) at the first iteration that reaches 5/5, within BUDGET
 samples; the start controller passes none. The budget is 40; the stored runs asserted here used at
 least MARGIN fewer, so a run that differs by a few samples on another CPU (contact dynamics
-amplify rounding) still passes. Only two tasks run live (each ~5-10 s here); the study has all.
+amplify rounding) still passes. Each run takes ~2-5 s here; the study has all 21.
 """
 import numpy as np
 import pytest
@@ -16,10 +16,11 @@ from minigps_worlds.arm7 import successes
 from minigps_worlds.learning import arm_env, arm_start_controller, learn_arm
 
 BUDGET, MARGIN = 40, 9
-# (task, seed): the ring seed 0 (21 samples in the stored study) and the shoe seed 0 (31). The
-# other runs within BUDGET - MARGIN = 31: lego seed 0 (28, chapter 11's live run), lego_free seed
-# 1 and the shoe's seeds 1 and 2 (31 each); the airplane and the bottle have none (unsolved).
-CASES = [("ring", 0), ("shoe", 0)]
+# (task, seed): one seed per task where the stored study has a run within BUDGET - MARGIN = 31:
+# lego seed 0 (22 samples), ring seed 1 (14), lego_free seed 0 (25), lego_held seed 0 (27), shoe
+# seed 1 (25). The airplane's best (seed 2, 34) is within 40 but not with the margin, and the
+# bottle is unsolved: neither runs here.
+CASES = [("lego", 0), ("ring", 1), ("lego_free", 0), ("lego_held", 0), ("shoe", 1)]
 
 
 def _test_seeds(seed):
