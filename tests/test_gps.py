@@ -275,3 +275,25 @@ BAD_INPUTS = [  # (what a careless user calls, the error type, a pattern the mes
 def test_bad_input_raises_a_clear_error_naming_it(call, error, names):
     with pytest.raises(error, match=names):
         call()
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="known bug (chapters 13 and 14): a diverging state marginal reaches "
+                          "np.linalg.cholesky in synthetic_states and surfaces as LinAlgError")
+def test_synthetic_states_on_a_diverging_marginal_says_so():
+    # Fitted time-varying dynamics with an unstable step (ring GPS seed 0, iteration 2: spectral
+    # radius 2.97) make the predicted state covariance explode; its round-off then has negative
+    # eigenvalues and the Cholesky factor fails. The library should say which step diverged, as it
+    # does for other bad input, instead of numpy's "Matrix is not positive definite". When that is
+    # fixed, this test XPASSes and fails: remove the marker.
+    from minigps.linear_gaussian import LinearGaussianDynamics
+    dX, dU, T = 12, 3, 60
+    rng = np.random.default_rng(0)
+    A = rng.standard_normal((dX, dX))
+    A *= 2.97 / np.max(np.abs(np.linalg.eigvals(A)))
+    dyn = LinearGaussianDynamics.time_invariant(T, A, 0.1 * rng.standard_normal((dX, dU)), noise=1e-6 * np.eye(dX),
+                                                Sigma0=1e-9 * np.eye(dX))
+    ctl = LinearGaussianController(np.zeros((T, dU, dX)), np.zeros((T, dU)), np.tile(1e-4 * np.eye(dU), (T, 1, 1)))
+    with pytest.raises(ValueError) as err:  # np.linalg.LinAlgError is a ValueError too
+        gps.synthetic_states(ctl, dyn, 5, rng)
+    assert not isinstance(err.value, np.linalg.LinAlgError) and "diverg" in str(err.value), repr(err.value)
