@@ -56,6 +56,7 @@ def over_seeds(ks, n, level=0.95):
 
 
 def seeds_rate(ks, n, level=0.95):
-    """'mean 0.xx [lo-hi] over m seeds': ``over_seeds`` as text, rounded to 2 digits."""
+    """'mean 0.xx [lo-hi]': ``over_seeds`` as text, rounded to 2 digits (as ``rate`` is ``over``
+    trials; the caller says over how many seeds)."""
     mean, lo, hi = over_seeds(ks, n, level)
-    return f"mean {mean:.2f} [{lo:.2f}-{hi:.2f}] over {len(list(ks))} seeds"
+    return f"mean {mean:.2f} [{lo:.2f}-{hi:.2f}]"

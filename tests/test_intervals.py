@@ -37,7 +37,7 @@ def test_over_seeds_closed_form():
     # rates 0.5, 0.6, 0.7: mean 0.6, s = 0.1, t(0.975, 2) = 4.302653: half width 0.248414
     mean, lo, hi = over_seeds([10, 12, 14], 20)
     assert np.allclose((mean, lo, hi), (0.6, 0.6 - 0.248414, 0.6 + 0.248414), atol=1e-6)
-    assert seeds_rate([10, 12, 14], 20) == "mean 0.60 [0.35-0.85] over 3 seeds"
+    assert seeds_rate([10, 12, 14], 20) == "mean 0.60 [0.35-0.85]"
     assert over_seeds([20, 20, 20], 20) == (1.0, 1.0, 1.0)  # no spread: a zero-width interval
     assert over_seeds([0, 20], 20)[1:] == (0.0, 1.0)  # clipped to [0, 1]
 
