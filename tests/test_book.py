@@ -874,3 +874,18 @@ def test_ch05_reference_moment_match_is_the_mixtures_moments():
     assert np.all(np.abs(S.mean(0) - mu) < 4 * np.sqrt(np.diag(Sigma) / n))
     assert np.abs(np.cov(S.T) - Sigma).max() < 0.02 * np.abs(Sigma).max()
     assert np.allclose(reference_moment_match(np.eye(K)[1], means, covariances)[1], covariances[1])
+
+
+def test_importing_the_book_helpers_keeps_mujoco_warnings_out_of_the_cells_output(tmp_path):
+    # MuJoCo's C-level warnings would land in whichever notebook cell the kernel flushes them into;
+    # importing minigps_book collects them in minigps_book.mujoco_warnings instead.
+    script = ("import numpy as np, mujoco, minigps_book\n"
+              "m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><body><joint/><geom size=\".1\"/>"
+              "</body></worldbody></mujoco>')\n"
+              "d = mujoco.MjData(m)\nd.qpos[0] = np.nan\nmujoco.mj_step(m, d)\n"
+              "print(sorted(minigps_book.mujoco_warnings.items()))\n")
+    out = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, env=clean_env(PYTHONPATH=str(REPO)),
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stderr == "" and "WARNING" not in out.stdout, (out.stdout, out.stderr)
+    assert "QPOS at DOF 0" in out.stdout and out.stdout.strip().endswith(", 1)]"), out.stdout
