@@ -135,3 +135,34 @@ def bookutils_read(path):
     import nbformat
     with open(path, encoding="utf-8") as f:
         return nbformat.read(f, as_version=4)
+
+
+def test_stale_studies_rerun_in_parallel_and_a_failure_stops_only_itself(tmp_path):
+    a, b, bad = tmp_path / "tiny_a.py", tmp_path / "tiny_b.py", tmp_path / "tiny_bad.py"
+    a.write_text(TINY.format(extra=""))
+    b.write_text(TINY.format(extra="SCALE = 3.0"))
+    bad.write_text(TINY.format(extra="").replace('(0.0, 5.0)', '(0.0, 500.0)'))
+    results = tmp_path / "results"
+
+    def cli(*args):
+        return subprocess.run([PY, str(REPO / "book" / "study.py"), *args, "--results", str(results)],
+                              capture_output=True, text=True, cwd=tmp_path, timeout=300)
+
+    run = cli(str(a), str(b), str(bad), "--jobs", "2")
+    assert run.returncode == 1, run.stdout + run.stderr
+    assert "2 of 3 studies written" in run.stdout and "failed: " in run.stdout and "boom" in run.stdout
+    assert sorted(p.name for p in results.glob("*.json")) == ["tiny_a.json", "tiny_b.json"]
+    record = json.loads((results / "tiny_a.json").read_text())
+    assert record["command"] == f"python book/study.py {a} --quiet --results {results}"  # its own command
+    # --stale: the current ones are skipped, a changed definition is run again, the dry run runs nothing
+    b.write_text(TINY.format(extra="SCALE = 4.0"))
+    before = (results / "tiny_a.json").read_bytes()
+    plan = cli(str(a), str(b), "--stale", "--dry-run")
+    assert plan.returncode == 0 and "1 stale studies" in plan.stdout and "tiny_b" in plan.stdout
+    assert "tiny_a" not in plan.stdout
+    assert not stored("tiny_b", results=results).is_current()
+    run = cli(str(a), str(b), "--stale", "--jobs", "2")
+    assert run.returncode == 0 and "1 of 1 studies written" in run.stdout, run.stdout + run.stderr
+    assert stored("tiny_b", results=results).is_current() and (results / "tiny_a.json").read_bytes() == before
+    again = cli(str(a), str(b), "--stale")
+    assert again.returncode == 0 and "nothing to run" in again.stdout
