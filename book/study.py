@@ -26,6 +26,7 @@ import os
 import shlex
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -94,14 +95,17 @@ def run_many(args):
             cmd = [sys.executable, str(Path(__file__).resolve()), target, "--quiet"]
             if args.results != studies.RESULTS:
                 cmd += ["--results", str(args.results)]
-            running[name] = (subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                              text=True), time.perf_counter())
+            log = tempfile.TemporaryFile("w+")  # a file, not a pipe: a chatty study cannot fill it and block
+            running[name] = (subprocess.Popen(cmd, cwd=REPO, stdout=log, stderr=subprocess.STDOUT, text=True),
+                             log, time.perf_counter())
             print(f"{_clock(time.perf_counter() - start)} start {name}", flush=True)
         time.sleep(0.2)
-        for name, (proc, t0) in list(running.items()):
+        for name, (proc, log, t0) in list(running.items()):
             if proc.poll() is None:
                 continue
-            out = proc.stdout.read()
+            log.seek(0)
+            out = log.read()
+            log.close()
             del running[name]
             if proc.returncode:
                 failed.append(name)

@@ -142,16 +142,18 @@ def test_stale_studies_rerun_in_parallel_and_a_failure_stops_only_itself(tmp_pat
     a.write_text(TINY.format(extra=""))
     b.write_text(TINY.format(extra="SCALE = 3.0"))
     bad.write_text(TINY.format(extra="").replace('(0.0, 5.0)', '(0.0, 500.0)'))
+    chatty = tmp_path / "tiny_chatty.py"  # 200 KB of output: more than a pipe holds, so it must not block
+    chatty.write_text(TINY.format(extra='import sys\nsys.stdout.write("chatter " * 25000)'))
     results = tmp_path / "results"
 
     def cli(*args):
         return subprocess.run([PY, str(REPO / "book" / "study.py"), *args, "--results", str(results)],
                               capture_output=True, text=True, cwd=tmp_path, timeout=300)
 
-    run = cli(str(a), str(b), str(bad), "--jobs", "2")
+    run = cli(str(a), str(b), str(bad), str(chatty), "--jobs", "2")
     assert run.returncode == 1, run.stdout + run.stderr
-    assert "2 of 3 studies written" in run.stdout and "failed: " in run.stdout and "boom" in run.stdout
-    assert sorted(p.name for p in results.glob("*.json")) == ["tiny_a.json", "tiny_b.json"]
+    assert "3 of 4 studies written" in run.stdout and "failed: " in run.stdout and "boom" in run.stdout
+    assert sorted(p.name for p in results.glob("*.json")) == ["tiny_a.json", "tiny_b.json", "tiny_chatty.json"]
     record = json.loads((results / "tiny_a.json").read_text())
     assert record["command"] == f"python book/study.py {a} --quiet --results {results}"  # its own command
     # --stale: the current ones are skipped, a changed definition is run again, the dry run runs nothing
