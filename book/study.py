@@ -37,28 +37,24 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # as book/execute.py: threaded BL
 from minigps_book import studies  # noqa: E402
 
 
-def status(name, results):
-    path = studies.result_path(name, results=results)
-    if not path.exists():
-        return "not stored"
-    record = json.loads(path.read_text(encoding="utf-8"))
-    current = record["source_sha256"] == studies.source_hash(studies.load(name))
-    return (f"stored {record['date']}, {len(record['runs'])} runs, "
-            + ("source current" if current else "SOURCE CHANGED: re-run"))
-
-
-def stored_seconds(name, results):
-    """The stored run's seconds (None if there is none): the estimate for scheduling."""
+def stored_record(name, results):
+    """The stored record of study ``name`` (a name or a .py file), or None if there is none."""
     path = studies.result_path(studies.load(name).NAME, results=results)
-    return json.loads(path.read_text(encoding="utf-8"))["seconds"] if path.exists() else None
+    return json.loads(path.read_text(encoding="utf-8")) if path.exists() else None
 
 
 def is_stale(name, results):
-    path = studies.result_path(studies.load(name).NAME, results=results)
-    if not path.exists():
-        return True
-    record = json.loads(path.read_text(encoding="utf-8"))
-    return record["source_sha256"] != studies.source_hash(studies.load(name))
+    """Whether the stored file is missing or was made from other source than today's."""
+    record = stored_record(name, results)
+    return record is None or record["source_sha256"] != studies.source_hash(studies.load(name))
+
+
+def status(name, results):
+    record = stored_record(name, results)
+    if record is None:
+        return "not stored"
+    return (f"stored {record['date']}, {len(record['runs'])} runs, "
+            + ("SOURCE CHANGED: re-run" if is_stale(name, results) else "source current"))
 
 
 def run_many(args):
@@ -73,7 +69,7 @@ def run_many(args):
     if not chosen:
         print("every stored study is current: nothing to run")
         return 0
-    estimate = {n: stored_seconds(n, args.results) for n in chosen}
+    estimate = {n: (stored_record(n, args.results) or {}).get("seconds") for n in chosen}  # for scheduling
     known = [e for e in estimate.values() if e is not None]
     fallback = max(known) if known else 0.0  # an unknown study is scheduled as the longest known
     order = sorted(chosen, key=lambda n: -(estimate[n] if estimate[n] is not None else fallback))
