@@ -40,7 +40,7 @@ import numpy as np
 from . import validate, mlp
 from .kl_update import kl_update, neg_log_prob
 from .linear_gaussian import LinearGaussianController
-from .marginals import forward
+from .marginals import forward, state_factors
 from .trajopt import _check_step, _loop, _start, finish_condition, fit_condition
 
 
@@ -136,14 +136,51 @@ class GaussianPolicy:
         return u + self.chol @ validate.rng("rng", rng).standard_normal(len(u))
 
 
+class DivergingMarginalError(ValueError):
+    """The state marginal p(x_t) of a controller under fitted dynamics has stopped being a Gaussian
+    one can sample: from step ``t`` on its covariance is not finite or not positive definite (the
+    fitted F_t make the closed loop unstable and the covariance explodes until round-off breaks it).
+    ``t``: the first such step; the steps before it are usable."""
+
+    def __init__(self, t, message):
+        super().__init__(message)
+        self.t = t
+
+
 def synthetic_states(controller, dynamics, n, rng):
-    """States drawn from the marginals p(x_t) of ``controller`` under ``dynamics``: (T, n, dX)."""
+    """States drawn from the marginals p(x_t) of ``controller`` under ``dynamics``: (T, n, dX).
+
+    Raises ``DivergingMarginalError`` (a ValueError, the first bad step in ``.t``) when p(x_t)
+    cannot be sampled; ``synthetic_or_real`` is what guided policy search uses then."""
     validate.rng("rng", rng)
     n = validate.count("n", n, 1)
-    mu, Sigma = forward(controller, dynamics)
-    dX = controller.dX
-    L = np.linalg.cholesky(Sigma[:, :dX, :dX] + 1e-10 * np.eye(dX))
-    return mu[:, None, :dX] + np.einsum("tij,tnj->tni", L, rng.standard_normal((controller.T, n, dX)))
+    mu, L, t0, why = state_factors(controller, dynamics)
+    if t0 < controller.T:
+        raise DivergingMarginalError(t0, why + ": under these dynamics the controller's closed loop is "
+                                     "unstable and p(x_t) cannot be sampled from that step on")
+    return mu[:, None] + np.einsum("tij,tnj->tni", L, rng.standard_normal((controller.T, n, controller.dX)))
+
+
+def synthetic_or_real(controller, dynamics, real, n, rng):
+    """n states per step from p(x_t) (as ``synthetic_states``), except that from the first step
+    where p(x_t) has diverged on, the n states are drawn with replacement from that step's real states.
+
+    real: (T, N, dX), the real samples' states. Returns (states (T, n, dX), the number of steps
+    filled from the real states: 0 when p(x_t) is sound throughout). A diverging marginal comes
+    from fitted dynamics whose closed loop is unstable (a poor local fit, e.g. at a contact); its
+    draws, states of size 10^3 and more, would be fitted by the policy as if the trajectory went
+    there. The real states are where it went."""
+    validate.rng("rng", rng)
+    n = validate.count("n", n, 1)
+    real = _states("real", real, controller)
+    mu, L, t0, _ = state_factors(controller, dynamics)
+    noise = rng.standard_normal((controller.T, n, controller.dX))
+    if t0 == controller.T:
+        return mu[:, None] + np.einsum("tij,tnj->tni", L, noise), 0
+    head = mu[:t0, None] + np.einsum("tij,tnj->tni", L, noise[:t0])
+    pick = rng.integers(real.shape[1], size=(controller.T - t0, n))
+    tail = real[np.arange(t0, controller.T)[:, None], pick]
+    return np.concatenate([head, tail], axis=0), controller.T - t0
 
 
 def _lam(lam, controllers):
@@ -220,15 +257,21 @@ def policy_step(policy, controllers, states, lam, rng, observe=None):
         policy_covariance(controllers, lam)
 
 
-def training_states(controller, state, n_synthetic, rng):
-    """The real samples' states (``state.fit.X``) and n_synthetic draws from p(x_t) of ``controller``
-    under ``state.fit.dynamics``, per step: (T, N + n_synthetic, dX)."""
+def _training_states(controller, state, n_synthetic, rng):
     if state.fit is None:
         raise ValueError("state.fit is None: call trajopt.fit_condition first")
     real = np.swapaxes(state.fit.X, 0, 1)
     if n_synthetic <= 0:
-        return real
-    return np.concatenate([real, synthetic_states(controller, state.fit.dynamics, n_synthetic, rng)], axis=1)
+        return real, 0
+    synthetic, diverged = synthetic_or_real(controller, state.fit.dynamics, real, n_synthetic, rng)
+    return np.concatenate([real, synthetic], axis=1), diverged
+
+
+def training_states(controller, state, n_synthetic, rng):
+    """The real samples' states (``state.fit.X``) and n_synthetic draws from p(x_t) of ``controller``
+    under ``state.fit.dynamics``, per step: (T, N + n_synthetic, dX). From a step where p(x_t)
+    diverges on, the draws are the real states resampled (``synthetic_or_real``)."""
+    return _training_states(controller, state, n_synthetic, rng)[0]
 
 
 def trajectory_step(policy, lam, state, states):
@@ -254,7 +297,8 @@ def iteration(env, cost, states, policy, rng, settings, it=0, conditions=None):
     policy: a ``GaussianPolicy``. Sample and fit each condition; ``settings.inner`` times a policy
     step and a trajectory step from the sampled controllers; then the dual step
     lambda_it += alpha KL_it, with the KL on fresh synthetic states of the updated controllers.
-    Rows are ``trajopt.Row`` with ``policy_kl`` and ``lam`` (the lambda the step used).
+    Rows are ``trajopt.Row`` with ``policy_kl``, ``lam`` (the lambda the step used) and
+    ``diverged_steps`` (how many steps' synthetic states were real ones: ``synthetic_or_real``).
     """
     if not isinstance(policy, GaussianPolicy):
         raise TypeError(f"policy must be a GaussianPolicy, got {type(policy).__name__}")
@@ -263,18 +307,20 @@ def iteration(env, cost, states, policy, rng, settings, it=0, conditions=None):
     states = [fit_condition(env, cost, cond, s, rng, settings) for cond, s in zip(conditions, states)]
     lam = np.array([np.full(s.controller.T, settings.lam0) if s.lam is None else s.lam for s in states])
     current = [s.controller for s in states]
+    diverged = np.zeros(len(states), dtype=int)
     for _ in range(settings.inner):
-        X = [training_states(c, s, settings.n_synthetic, rng) for c, s in zip(current, states)]
+        X, d = zip(*[_training_states(c, s, settings.n_synthetic, rng) for c, s in zip(current, states)])
+        diverged = np.maximum(diverged, d)
         mean, Sigma_pi = policy_step(policy.mean, current, X, lam, rng, policy.observe)
         policy = GaussianPolicy(mean, Sigma_pi, policy.observe)
         updates = [trajectory_step(policy, l, s, x) for l, s, x in zip(lam, states, X)]
         current = [new for new, _ in updates]
     new_states, rows = [], []
-    for cond, s, l, (new, info) in zip(conditions, states, lam, updates):
-        S = synthetic_states(new, s.fit.dynamics, max(settings.n_synthetic, 10), rng)
+    for cond, s, l, (new, info), d in zip(conditions, states, lam, updates, diverged):
+        S, d_kl = synthetic_or_real(new, s.fit.dynamics, np.swapaxes(s.fit.X, 0, 1), max(settings.n_synthetic, 10), rng)
         kl = policy_kl(policy, policy.Sigma_pi, new, S)
         s, row = finish_condition(env, cond, s, new, info, it, settings)
-        rows.append(replace(row, policy_kl=float(kl.sum()), lam=float(l.mean())))
+        rows.append(replace(row, policy_kl=float(kl.sum()), lam=float(l.mean()), diverged_steps=int(max(d, d_kl))))
         new_states.append(replace(s, lam=l + settings.alpha * np.maximum(kl, 0.0)))
     return tuple(new_states), tuple(rows), policy
 

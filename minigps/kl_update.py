@@ -24,7 +24,7 @@ import numpy as np
 
 from . import validate
 from .lqr import NotPositiveDefiniteError, backward
-from .marginals import _check_pair, kl_divergence
+from .marginals import _check_pair, kl_divergence, state_factors
 from .quadratic import QuadraticCost
 
 
@@ -141,7 +141,11 @@ def kl_update(prev, dynamics, cost, epsilon, eta=1.0, nu=0.0, tol=0.1, eta_min=1
             if not points:
                 raise ValueError(f"cost is not convex in u: Q_uu is not positive definite (at t={bad_t}) even "
                                  f"at eta = eta_max = {eta_max:g}, where the KL term adds eta C_prev^-1")
-            raise ValueError(f"no eta <= eta_max = {eta_max:g} satisfies KL <= epsilon = {epsilon:g}")
+            _, _, t0, why = state_factors(prev, dynamics)
+            raise ValueError(f"no eta <= eta_max = {eta_max:g} satisfies KL <= epsilon = {epsilon:g}" + (
+                f": {why} for prev under these dynamics (their closed loop is unstable), so the KL, an "
+                "expectation over p(x_t), is round-off there; the fitted dynamics, not epsilon, are at fault"
+                if t0 < prev.T else ""))
         if lo is None and log_eta <= np.log(eta_min):  # constraint inactive even at the smallest eta
             return finish(np.exp(log_eta), True, active=False)
         log_eta = _next_log_eta(lo, hi, points, np.log(eta_min), np.log(eta_max))

@@ -87,3 +87,33 @@ def kl_divergence(new, old, dynamics):
         raise ValueError(f"KL(new || old) = {kl[t]:.3g} < 0 at t={t}, beyond rounding: new or old is inconsistent "
                          "(a covariance and its cached inverse or log-determinant disagree)")
     return np.maximum(kl, 0.0)
+
+
+def state_factors(controller, dynamics):
+    """The state marginals p(x_t) as ``forward`` gives them, ready to sample: mean mu (T, dX) and the Cholesky factors L (t0, dX, dX) of its covariance (plus
+    1e-10 I) for the steps before t0, the first step where the covariance is not finite or not
+    positive definite (t0 = T when there is none), and a description of that step ('' if none).
+
+    Under fitted dynamics whose closed loop is unstable the covariance grows geometrically until its
+    round-off has negative eigenvalues: t0 < T says p(x_t) has diverged there."""
+    mu, Sigma = forward(controller, dynamics)
+    dX, T = controller.dX, controller.T
+    S = Sigma[:, :dX, :dX] + 1e-10 * np.eye(dX)
+    mu = mu[:, :dX]
+    if np.all(np.isfinite(S)):
+        try:
+            return mu, np.linalg.cholesky(S), T, ""
+        except np.linalg.LinAlgError:
+            pass
+    L = np.zeros_like(S)
+    for t in range(T):  # the first step that cannot be factored
+        try:
+            if not np.all(np.isfinite(S[t])):
+                raise np.linalg.LinAlgError("non-finite covariance")
+            L[t] = np.linalg.cholesky(S[t])
+        except np.linalg.LinAlgError:
+            size = (f"largest covariance eigenvalue {np.max(np.linalg.eigvalsh(S[t])):.2g}, |mu_t| "
+                    f"{np.linalg.norm(mu[t]):.2g}") if np.isfinite(S[t]).all() and np.isfinite(mu[t]).all() \
+                else "non-finite mean or covariance"
+            return mu, L[:t], t, f"the state marginal p(x_t) diverges at t={t} ({size})"
+    raise AssertionError("the batched Cholesky factorization failed but no single step did")

@@ -229,7 +229,9 @@ class Row:
     spread, the analytic cost of the sampled controller, the predicted cost of the updated one, the
     update's KL, epsilon, eta and eta search passes, the samples' mean final distance to the target
     (NaN if the environment has no ``index["point_err"]``); GPS adds the policy KL (sum over t of
-    the paper's KL) and lam (mean over t of lambda), NaN in trajectory optimization."""
+    the paper's KL), lam (mean over t of lambda), NaN in trajectory optimization, and diverged_steps
+    (steps where p(x_t) diverged under the fitted dynamics and the real states stood in for the
+    synthetic ones: ``gps.synthetic_or_real``; 0 in trajectory optimization)."""
 
     iteration: int
     condition: int
@@ -245,6 +247,7 @@ class Row:
     final_distance: float = float("nan")
     policy_kl: float = float("nan")
     lam: float = float("nan")
+    diverged_steps: int = 0
 
 
 @dataclass(frozen=True)

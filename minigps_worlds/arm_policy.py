@@ -46,7 +46,8 @@ START_ABOVE = np.array([0.0, 0.0, 0.12])  # m: the shared start, above the centr
 ITERATIONS = 15
 # GPS's knobs on top of the arm recipe. The policy term lambda_t (-log pi) is a quadratic in u with
 # curvature lambda_t Sigma_pi^-1, and Sigma_pi is about the controllers' covariance, whose inverse on
-# the arm averages ~400 per torque (the start controller's, beta 0.02 rad). With chapter 09's 2D
+# the arm averages ~400 per torque for a start controller of beta 0.02 rad (the knobs below were
+# chosen then; ~260 with the recipe's beta 0.025). With chapter 09's 2D
 # values (lambda_0 0.01, alpha 1) that spring held every controller near the still poor policy: the
 # trajectory step moved each by 5-10 nats under a 1000-nat bound (tests/test_arm_policy.py checks
 # the stall and its absence), and after 15 iterations the four lego controllers were 0.9-1.6 cm off.

@@ -277,23 +277,69 @@ def test_bad_input_raises_a_clear_error_naming_it(call, error, names):
         call()
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="known bug (chapters 13 and 14): a diverging state marginal reaches "
-                          "np.linalg.cholesky in synthetic_states and surfaces as LinAlgError")
-def test_synthetic_states_on_a_diverging_marginal_says_so():
-    # Fitted time-varying dynamics with an unstable step (ring GPS seed 0, iteration 2: spectral
-    # radius 2.97) make the predicted state covariance explode; its round-off then has negative
-    # eigenvalues and the Cholesky factor fails. The library should say which step diverged, as it
-    # does for other bad input, instead of numpy's "Matrix is not positive definite". When that is
-    # fixed, this test XPASSes and fails: remove the marker.
+def _diverging_problem(radius=2.97):
+    # Fitted time-invariant dynamics with an unstable closed loop (as the ring's GPS seed 0 met at
+    # iteration 2: spectral radius 2.97): the predicted state covariance grows as radius^(2t) until
+    # its round-off has negative eigenvalues and it cannot be factored.
     from minigps.linear_gaussian import LinearGaussianDynamics
     dX, dU, T = 12, 3, 60
     rng = np.random.default_rng(0)
     A = rng.standard_normal((dX, dX))
-    A *= 2.97 / np.max(np.abs(np.linalg.eigvals(A)))
+    A *= radius / np.max(np.abs(np.linalg.eigvals(A)))
     dyn = LinearGaussianDynamics.time_invariant(T, A, 0.1 * rng.standard_normal((dX, dU)), noise=1e-6 * np.eye(dX),
                                                 Sigma0=1e-9 * np.eye(dX))
     ctl = LinearGaussianController(np.zeros((T, dU, dX)), np.zeros((T, dU)), np.tile(1e-4 * np.eye(dU), (T, 1, 1)))
-    with pytest.raises(ValueError) as err:  # np.linalg.LinAlgError is a ValueError too
-        gps.synthetic_states(ctl, dyn, 5, rng)
-    assert not isinstance(err.value, np.linalg.LinAlgError) and "diverg" in str(err.value), repr(err.value)
+    return ctl, dyn
+
+
+def test_synthetic_states_on_a_diverging_marginal_names_the_step():
+    ctl, dyn = _diverging_problem()
+    with pytest.raises(gps.DivergingMarginalError, match=r"diverges at t=\d+") as err:
+        gps.synthetic_states(ctl, dyn, 5, np.random.default_rng(1))
+    assert isinstance(err.value, ValueError) and not isinstance(err.value, np.linalg.LinAlgError)
+    # the step it names is the first whose covariance numpy cannot factor, and all before it can be
+    _, Sigma = forward(ctl, dyn)
+    S = Sigma[:, :12, :12] + 1e-10 * np.eye(12)
+    t0 = err.value.t
+    np.linalg.cholesky(S[:t0])
+    with pytest.raises(np.linalg.LinAlgError):
+        np.linalg.cholesky(S[t0])
+    assert 5 < t0 < 60 and np.max(np.linalg.eigvalsh(S[t0 - 1])) > 1e6  # it had exploded
+
+
+def test_synthetic_or_real_keeps_the_marginal_before_the_divergence_and_real_states_after():
+    ctl, dyn = _diverging_problem()
+    real = np.random.default_rng(2).standard_normal((60, 4, 12))
+    S, diverged = gps.synthetic_or_real(ctl, dyn, real, 7, np.random.default_rng(3))
+    with pytest.raises(gps.DivergingMarginalError) as err:
+        gps.synthetic_states(ctl, dyn, 7, np.random.default_rng(3))
+    t0 = err.value.t
+    assert S.shape == (60, 7, 12) and diverged == 60 - t0 and np.all(np.isfinite(S))
+    for t in range(t0, 60):  # every state from t0 on is one of that step's real states
+        assert all(any(np.array_equal(s, r) for r in real[t]) for s in S[t])
+    # before t0 the draws are p(x_t)'s: mu_t + L_t z with the generator's first normals
+    mu, Sigma = forward(ctl, dyn)
+    L = np.linalg.cholesky(Sigma[:t0, :12, :12] + 1e-10 * np.eye(12))
+    z = np.random.default_rng(3).standard_normal((60, 7, 12))[:t0]
+    np.testing.assert_allclose(S[:t0], mu[:t0, None, :12] + np.einsum("tij,tnj->tni", L, z), rtol=1e-12, atol=0)
+    # a sound marginal: the same draws as synthetic_states from the same generator, nothing replaced
+    stable, stable_dyn = _diverging_problem(radius=0.9)
+    S2, d2 = gps.synthetic_or_real(stable, stable_dyn, real, 7, np.random.default_rng(3))
+    np.testing.assert_array_equal(S2, gps.synthetic_states(stable, stable_dyn, 7, np.random.default_rng(3)))
+    assert d2 == 0
+
+
+def test_kl_update_under_diverging_dynamics_blames_them_not_epsilon():
+    # Under an unstable fitted closed loop the KL, an expectation over p(x_t), is round-off at the
+    # late steps even at eta = eta_max (where the update is the previous controller): the search
+    # cannot meet any epsilon, and the error says why. The same problem with a stable loop is solved.
+    from minigps.kl_update import kl_update
+    from minigps.quadratic import QuadraticCost
+    cost = QuadraticCost(np.tile(np.eye(15), (60, 1, 1)), np.zeros((60, 15)), np.zeros(60))
+    ctl, dyn = _diverging_problem()
+    with pytest.raises(ValueError, match=r"satisfies KL <= epsilon = 1: the state marginal p\(x_t\) diverges at "
+                                         r"t=\d+ .*the fitted dynamics, not epsilon, are at fault"):
+        kl_update(ctl, dyn, cost, 1.0)
+    stable, stable_dyn = _diverging_problem(radius=0.9)
+    _, info = kl_update(stable, stable_dyn, cost, 1.0)
+    assert 0.9 <= info.kl <= 1.0
