@@ -41,7 +41,7 @@ from . import validate, mlp
 from .kl_update import kl_update, neg_log_prob
 from .linear_gaussian import LinearGaussianController
 from .marginals import forward, state_factors
-from .trajopt import _check_step, _loop, _start, finish_condition, fit_condition
+from .trajopt import _check_step, _loop, _start, finish_condition, fit_condition, kept
 
 
 @dataclass(frozen=True, eq=False)
@@ -313,14 +313,15 @@ def iteration(env, cost, states, policy, rng, settings, it=0, conditions=None):
         diverged = np.maximum(diverged, d)
         mean, Sigma_pi = policy_step(policy.mean, current, X, lam, rng, policy.observe)
         policy = GaussianPolicy(mean, Sigma_pi, policy.observe)
-        updates = [trajectory_step(policy, l, s, x) for l, s, x in zip(lam, states, X)]
+        updates = [kept(s) if s.fit.diverged else trajectory_step(policy, l, s, x) for l, s, x in zip(lam, states, X)]
         current = [new for new, _ in updates]
     new_states, rows = [], []
     for cond, s, l, (new, info), d in zip(conditions, states, lam, updates, diverged):
         S, d_kl = synthetic_or_real(new, s.fit.dynamics, np.swapaxes(s.fit.X, 0, 1), max(settings.n_synthetic, 10), rng)
         kl = policy_kl(policy, policy.Sigma_pi, new, S)
         s, row = finish_condition(env, cond, s, new, info, it, settings)
-        rows.append(replace(row, policy_kl=float(kl.sum()), lam=float(l.mean()), diverged_steps=int(max(d, d_kl))))
+        rows.append(replace(row, policy_kl=float(kl.sum()), lam=float(l.mean()),
+                            diverged_steps=int(max(d, d_kl, row.diverged_steps))))
         new_states.append(replace(s, lam=l + settings.alpha * np.maximum(kl, 0.0)))
     return tuple(new_states), tuple(rows), policy
 

@@ -26,9 +26,9 @@ import numpy as np
 
 from . import validate, adaptive, dynamics as dynamics_fit
 from .cost import expand
-from .kl_update import kl_update
+from .kl_update import UpdateInfo, kl_update
 from .linear_gaussian import LinearGaussianController, LinearGaussianDynamics
-from .marginals import expected_cost, forward
+from .marginals import expected_cost, forward, state_factors
 from .quadratic import QuadraticCost
 
 
@@ -180,6 +180,8 @@ class Fit:
     dynamics: LinearGaussianDynamics
     cost: QuadraticCost
     analytic: float
+    diverged: int = 0  # steps from which p(x_t) of the sampled controller under ``dynamics`` diverges
+
 
 
 @dataclass(frozen=True)
@@ -361,11 +363,18 @@ def iteration(env, cost, states, rng, settings, it=0, conditions=None):
     new, rows = [], []
     for cond, s in zip(range(len(states)) if conditions is None else conditions, states):
         s = fit_condition(env, cost, cond, s, rng, settings)
-        controller, info = kl_update(s.controller, s.fit.dynamics, s.fit.cost, s.epsilon, eta=s.eta)
+        controller, info = kept(s) if s.fit.diverged else \
+            kl_update(s.controller, s.fit.dynamics, s.fit.cost, s.epsilon, eta=s.eta)
         s, row = finish_condition(env, cond, s, controller, info, it, settings)
         new.append(s)
         rows.append(row)
     return tuple(new), tuple(rows)
+
+
+def kept(s):
+    """The update of a condition whose fitted model diverged (``Fit.diverged``): its controller
+    unchanged, the eta -> infinity limit of the KL-constrained update (KL = 0 meets any bound)."""
+    return s.controller, UpdateInfo(s.eta, 0.0, s.epsilon, 0, False, False)
 
 
 def _check_step(states, settings):
@@ -389,11 +398,15 @@ def fit_condition(env, cost, cond, s, rng, settings):
     dyn = dynamics_fit.fit_dynamics(X, U, prior)
     q = expand(cost, X, U)
     analytic = float(expected_cost(*forward(s.controller, dyn), q).sum())  # l_k^k
+    # The sampled controller's own marginal under the fitted model: where it diverges (an unstable
+    # fitted closed loop, while the real samples stayed bounded) the model contradicts the data,
+    # and its analytic costs are round-off: no step-size change from them, no update from it.
+    diverged = s.controller.T - state_factors(s.controller, dyn)[2]
     epsilon = s.epsilon
-    if settings.adaptive_epsilon and s.last is not None:
+    if settings.adaptive_epsilon and s.last is not None and not diverged:
         epsilon = adaptive.new_epsilon(epsilon, s.last.cost, s.last.predicted, analytic, *settings.epsilon_bounds())
     return replace(s, epsilon=epsilon, X=Xw, U=Uw, prior=prior,
-                   fit=Fit(X, U, cost(X, U).sum(axis=1), dyn, q, analytic))
+                   fit=Fit(X, U, cost(X, U).sum(axis=1), dyn, q, analytic, diverged))
 
 
 def finish_condition(env, cond, s, new, info, it, settings):
@@ -412,4 +425,5 @@ def finish_condition(env, cond, s, new, info, it, settings):
               fit.analytic, predicted, info.kl, s.epsilon, info.eta, info.passes, final)
     if settings.adaptive_samples:
         n = adaptive.new_sample_count(n, fit.analytic, fit.totals, settings.n_min, settings.n_max)
-    return replace(s, controller=new, n_samples=n, eta=info.eta, last=Prediction(fit.analytic, predicted)), row
+    last = None if fit.diverged else Prediction(fit.analytic, predicted)
+    return replace(s, controller=new, n_samples=n, eta=info.eta, last=last), replace(row, diverged_steps=fit.diverged)
