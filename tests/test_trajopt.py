@@ -253,3 +253,45 @@ BAD_INPUTS = [  # (what a careless user calls, the error type, a pattern the mes
 def test_bad_input_raises_a_clear_error_naming_it(call, error, names):
     with pytest.raises(error, match=names):
         call()
+
+
+@pytest.mark.parametrize("run", [_train_trajopt, _train_gps], ids=["trajopt", "gps"])
+def test_a_fitted_model_whose_marginal_diverges_is_not_used_for_an_update(run, monkeypatch):
+    """When the sampled controller's own p(x_t) diverges under the fitted dynamics (reported by
+    marginals.state_factors with t0 < T), the condition keeps its controller that iteration (KL 0),
+    its step size does not move on that iteration's costs nor the next one's, and the row says how
+    many steps diverged. The detection itself is tested in test_gps; here it is forced at iteration 1
+    of condition 0 (the 3rd fit: two conditions per iteration)."""
+    import minigps.trajopt as trajopt
+    original = trajopt.state_factors
+    settings = Settings(iterations=3, n_samples=5, adaptive_samples=False)
+    clean = run(PointMass(), settings, np.random.default_rng(0))
+    calls = []
+
+    def reported(controller, dynamics):
+        mu, L, t0, why = original(controller, dynamics)
+        calls.append(1)
+        return (mu, L[:controller.T - 3], controller.T - 3, "forced") if len(calls) == 3 else (mu, L, t0, why)
+
+    monkeypatch.setattr(trajopt, "state_factors", reported)
+    forced = run(PointMass(), settings, np.random.default_rng(0))
+    rows = {(r.iteration, r.condition): r for r in forced.history.rows}
+    ref = {(r.iteration, r.condition): r for r in clean.history.rows}
+    assert rows[1, 0].diverged_steps == 3 and rows[1, 0].kl == 0.0
+    assert all(r.diverged_steps == 0 for k, r in rows.items() if k != (1, 0))
+    assert rows[0, 0] == ref[0, 0]
+    if run is _train_trajopt:  # in GPS the policy couples the conditions
+        assert rows[1, 1] == ref[1, 1]
+    # no step-size change at the diverged fit nor at the next one (its 'last' prediction was dropped)
+    assert rows[1, 0].epsilon == rows[0, 0].epsilon == rows[2, 0].epsilon
+    assert ref[1, 0].epsilon != ref[0, 0].epsilon or ref[2, 0].epsilon != ref[1, 0].epsilon
+    # the controller after iteration 1 is the one after iteration 0: compare with a 1-iteration run
+    monkeypatch.setattr(trajopt, "state_factors", original)
+    one = run(PointMass(), replace(settings, iterations=1), np.random.default_rng(0))
+    two = run(PointMass(), replace(settings, iterations=2), np.random.default_rng(0))
+    assert not np.array_equal(one.controllers[0].K, two.controllers[0].K)  # normally it moves
+    calls.clear()
+    monkeypatch.setattr(trajopt, "state_factors", reported)
+    forced_two = run(PointMass(), replace(settings, iterations=2), np.random.default_rng(0))
+    np.testing.assert_array_equal(forced_two.controllers[0].K, one.controllers[0].K)
+    np.testing.assert_array_equal(forced_two.controllers[0].k, one.controllers[0].k)
