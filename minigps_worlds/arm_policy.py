@@ -22,8 +22,8 @@ The set-up the paper describes, in one place, for chapter 13 and its studies (an
 - ``run_gps(env, seed, settings=None, ...) -> trajopt.Result``: Algorithm 1 on the training
   conditions, with the recipe's cost and start controllers; ``run_trajopt`` the same conditions by
   trajectory optimization alone (Fig. "gpsresults"'s comparison); both learn on
-  ``training_env(env)``: the lego's training resets perturb the start joint angles as a test trial
-  does (``PerturbedStart``, ``TRAIN_START_NOISE``), the ring's do not;
+  ``training_env(env)``: every training reset perturbs the start joint angles as a test trial
+  does (``PerturbedStart``, ``TRAIN_START_NOISE``);
 - ``test(env, policy, conditions, seeds)``: Table II's trials, ``sensitivity(policy, X, blocks)``:
   how much the action depends on each input block.
 """
@@ -67,12 +67,15 @@ START_NOISE = 0.005  # rad: std of each start joint angle's perturbation in a te
 # seats it tilted (1.1 mm up, against the 1 mm of the seated test). Measured (lego, the study's
 # seeds 0, 1, 2, 15 iterations, 10 trials per position; stochastic policy, successes at the 5 test
 # positions of 50): deterministic start 40, 22, 24; perturbed start 48, 44, 49 (at the 4 training
-# corners of 40: 20, 14, 18 against 33, 37, 30). Ring: with the perturbed start GPS stops at
-# iteration 2 on seed 0 (0.005 and 0.0025 rad: the fitted model's forward marginals explode, the
-# largest variance ~6e9 by step 28 with a negative eigenvalue, and the synthetic states' Cholesky
-# fails), and on seed 1 its test positions fall from 8 of 50 to 0 of 50; so the ring trains from
-# the deterministic start (0). Seeds 0-2 are the studies' declared seeds: this choice was made on them.
-TRAIN_START_NOISE = {"lego": START_NOISE, "ring": 0.0}
+# corners of 40: 20, 14, 18 against 33, 37, 30). Ring: first kept deterministic, because with the
+# perturbed start GPS stopped at iteration 2 on seed 0 (the fitted model's forward marginals
+# exploded and the synthetic states' Cholesky failed: before minigps handled a diverging marginal).
+# With that handled (2026-12-25, gps_arm re-run on an AMD EPYC with AVX-512), the perturbed start
+# did better on the ring too, on all three seeds: test successes of 100 at the 5 test positions
+# 13, 36, 75 against 0, 15, 0 from the deterministic start (fixed pegs, 15 iterations); so both
+# tasks now train from the test's start distribution. Seeds 0-2 are the studies' declared seeds:
+# these choices were made on them (gps_arm_fresh repeats both comparisons on seeds 10-14).
+TRAIN_START_NOISE = {"lego": START_NOISE, "ring": START_NOISE}
 
 
 def positions(task, region=None):

@@ -85,9 +85,11 @@ def test_trial_without_start_noise_is_arm7_rollout_and_seeded():
 
 def test_training_resets_perturb_the_start_as_a_trial_does():
     env = ap.task_env("lego", shared_start=False)
-    train = ap.training_env(env)  # the lego trains from the test's start distribution
+    train = ap.training_env(env)  # both tasks train from the test's start distribution
     assert isinstance(train, ap.PerturbedStart) and train.start_noise == ap.START_NOISE
-    assert ap.training_env(ap.task_env("ring", shared_start=False)).__class__ is ArmEnv  # the ring does not
+    ring = ap.training_env(ap.task_env("ring", shared_start=False))
+    assert isinstance(ring, ap.PerturbedStart) and ring.start_noise == ap.START_NOISE
+    assert ap.training_env(ap.task_env("ring", shared_start=False), 0.0).__class__ is ArmEnv  # 0: the env itself
     assert ap.training_env(env, 0.0) is env
     # the same draw as a test trial's start (the trial draws the policy's noise only after it)
     ctrl = learning.arm_start_controller(env, 6)

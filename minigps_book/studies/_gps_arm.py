@@ -60,6 +60,10 @@ def run(spec):
         train_s = time.process_time() - t0
         out = {**_curve(result.history), "train_s": round(train_s, 1), "network_s": round(clock["network"], 1),
                "stopped": stopped,
+               # the fits whose model made a marginal diverge (minigps.trajopt.Row.diverged_steps):
+               # [iteration, condition, diverged steps]
+               "diverged_fits": [[r.iteration, r.condition, r.diverged_steps] for r in result.history.rows
+                                 if r.diverged_steps],
                "samples_until_within": ap.samples_until_within(result.history),
                "policy_kl": [round(float(v), 3) for v in result.history.column("policy_kl")]}
         if method == "short":
@@ -74,7 +78,8 @@ def run(spec):
     result = ap.run_trajopt(env, seed, conditions=conditions, start_noise=start_noise)
     train_s = time.process_time() - t0
     out = {"train_s": round(train_s, 1), "samples_until_within": ap.samples_until_within(result.history,
-                                                                                        len(conditions))}
+                                                                                        len(conditions)),
+           "diverged_fits": [[r.iteration, r.condition, r.diverged_steps] for r in result.history.rows if r.diverged_steps]}
     used, d = ap.distance_curve(result.history, len(conditions))
     out.update(samples=[int(n) for n in used], distance=[[round(float(v), 5) for v in row] for row in d])
     if method == "trajopt":

@@ -23,11 +23,9 @@ training; ``centre`` uses seed 0. A GPS run whose iteration fails (``trajopt.Tra
 tested on the iterations before it and says so in ``stopped``.
 Start: one per target (``shared_start`` False; chapter 11's recipe start, 8 cm above each
 target): the shared start of the paper is ``gps_arm_start``. Training resets: ``arm_policy.run_gps``
-and ``run_trajopt`` learn on ``arm_policy.training_env``: on the lego every training reset perturbs
-the start joint angles as a test trial does (``TRAIN_START_NOISE``); the ring trains from the
-deterministic start. For the comparison, the other choice on each task, seeds 0-2:
-``gps_fixed_start`` (lego: GPS from the deterministic start, the set-up before that choice) and
-``gps_perturbed_start`` (ring: GPS with the lego's perturbed training start).
+and ``run_trajopt`` learn on ``arm_policy.training_env``: every training reset perturbs the start
+joint angles as a test trial does (``TRAIN_START_NOISE``, both tasks). For the comparison, seeds
+0-2: ``gps_fixed_start``, GPS from the deterministic start (the set-up before that choice).
 """
 import numpy as np
 
@@ -47,7 +45,7 @@ def specs(reduced=False):
     runs = [{"task": t, "method": "gps", "perturbation_cm": p, "seed": s}
             for t, p in (("lego", 0.0), ("ring", 0.0), ("ring", 1.0)) for s in SEEDS]
     runs += [{"task": t, "method": m, "perturbation_cm": 0.0, "seed": s}
-             for t, m in (("lego", "gps_fixed_start"), ("ring", "gps_perturbed_start")) for s in SEEDS]
+             for t, m in (("lego", "gps_fixed_start"), ("ring", "gps_fixed_start")) for s in SEEDS]
     runs += [{"task": t, "method": "trajopt", "perturbation_cm": 0.0, "seed": s} for t in ("lego", "ring") for s in SEEDS]
     runs += [{"task": "lego", "method": "centre", "perturbation_cm": 0.0, "seed": 0}]
     return runs + short
