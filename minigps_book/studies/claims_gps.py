@@ -2,7 +2,7 @@
 (``minigps_worlds.arm_policy``: 4 training corners of an 8 x 8 cm square, 5 test positions inside,
 one start per target, ``learning.ARM_START`` (8 cm) above it, the paper's 2 x 40 network, ``arm_policy.settings()``).
 
-Three methods, SEEDS seeds each (a GPS run is one to two minutes of CPU); success rates are pooled
+Three methods, SEEDS seeds each (a GPS run with its test took 28-40 s of CPU on the machine of 2026-12-25); success rates are pooled
 over the seeds' trials with a 95 % interval, and listed per seed beside them (the pooled interval
 treats the trials as independent, so it understates how much the seeds differ):
 - "gps": constrained GPS (Algorithm 1) with 50 synthetic states per controller and step (V-B);
