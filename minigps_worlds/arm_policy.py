@@ -24,6 +24,8 @@ The set-up the paper describes, in one place, for chapter 13 and its studies (an
   trajectory optimization alone (Fig. "gpsresults"'s comparison); both learn on
   ``training_env(env)``: every training reset perturbs the start joint angles as a test trial
   does (``PerturbedStart``, ``TRAIN_START_NOISE``);
+- ``VisiblePeg(env)``: the fixture's training displacement shown in the state's point errors (the
+  paper's peg noise, which its robot knew), where ``ArmEnv``'s perturbation is hidden;
 - ``test(env, policy, conditions, seeds)``: Table II's trials, ``sensitivity(policy, X, blocks)``:
   how much the action depends on each input block.
 """
@@ -148,6 +150,61 @@ class PerturbedStart:
 
     def step(self, u):
         return self.env.step(u)
+
+
+class VisiblePeg:
+    """``env`` (an ``arm7.ArmEnv`` with a fixture perturbation) whose state shows where the fixture
+    was moved: the point errors p - p* in x are measured to the displaced fixture's targets, not to
+    the nominal ones. The paper's robot moved the peg with its other gripper and knew where it was
+    ("the linear-Gaussian controllers [...] track the target position"); ``ArmEnv``'s own
+    perturbation is hidden from x (chapter 12's robustness test). Wraps what returns x (reset, step,
+    set_joint_state, state) and what reads the points from x (success, actual_point_error, depth);
+    everything else is ``env``'s own. Without a perturbation it is ``env`` exactly."""
+
+    def __init__(self, env):
+        self.env = env
+
+    def __getattr__(self, name):
+        if name == "env":  # not set yet (e.g. while unpickling)
+            raise AttributeError(name)
+        return getattr(self.env, name)
+
+    def _shift(self):  # p*_actual - p*_nominal, (3 P,)
+        e = self.env
+        return (e.target_points(e.condition, e.offset) - e.target_points(e.condition)).ravel()
+
+    def _seen(self, x):
+        x = np.array(x, dtype=float)
+        x[self.env.index["point_err"]] -= self._shift()
+        return x
+
+    def _true(self, x):
+        if x is None:
+            return None
+        x = np.array(x, dtype=float)
+        x[self.env.index["point_err"]] += self._shift()
+        return x
+
+    def reset(self, condition, rng, offset=None):
+        return self._seen(self.env.reset(condition, rng, offset))
+
+    def step(self, u):
+        return self._seen(self.env.step(u))
+
+    def set_joint_state(self, q, qdot=None):
+        return self._seen(self.env.set_joint_state(q, qdot))
+
+    def state(self):
+        return self._seen(self.env.state())
+
+    def success(self, x=None):
+        return self.env.success(self._true(x))
+
+    def actual_point_error(self, x=None):
+        return self.env.actual_point_error(self._true(x))
+
+    def depth(self, x=None):
+        return self.env.depth(self._true(x))
 
 
 def _perturb_start(env, rng, start_noise):

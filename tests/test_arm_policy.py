@@ -141,3 +141,28 @@ def test_run_gps_one_iteration_trains_the_paper_network():
     u = result.policy(np.zeros((3, env.dX)))
     assert u.shape == (3, 7) and np.all(np.isfinite(u))
     assert np.all(np.isfinite(result.history.column("policy_kl")))
+
+
+def test_a_visible_peg_shows_the_displacement_in_the_point_errors():
+    """VisiblePeg: the point errors in x are p - p* to the displaced peg (env.actual_point_error), the
+    rest of x and the physics are the env's, the success test is the same; also under training_env's
+    PerturbedStart; and with no perturbation it is the env exactly."""
+    env = ap.task_env("ring", shared_start=False, perturbation=0.01)
+    seen = ap.VisiblePeg(ap.task_env("ring", shared_start=False, perturbation=0.01))
+    x, y = env.reset(5, np.random.default_rng(3)), seen.reset(5, np.random.default_rng(3))
+    pe = env.index["point_err"]
+    assert np.linalg.norm(seen.offset[:2]) > 1e-3  # a real displacement was drawn
+    np.testing.assert_allclose(y[pe], env.actual_point_error().ravel(), atol=1e-12)
+    assert np.abs(x[pe] - y[pe]).max() > 1e-3
+    others = np.ones(env.dX, bool)
+    others[pe] = False
+    np.testing.assert_array_equal(x[others], y[others])
+    x1, y1 = env.step(np.full(7, 0.5)), seen.step(np.full(7, 0.5))
+    np.testing.assert_allclose(y1[pe], env.actual_point_error(x1).ravel(), atol=1e-12)
+    np.testing.assert_allclose(seen.actual_point_error(y1), env.actual_point_error(x1), atol=1e-12)
+    assert seen.success(y1) == env.success(x1) and seen.depth(y1) == pytest.approx(env.depth(x1))
+    train = ap.training_env(seen)  # the perturbed start through the visible peg
+    z = train.reset(5, np.random.default_rng(3))
+    np.testing.assert_allclose(z[pe], seen.env.actual_point_error().ravel(), atol=1e-12)
+    plain, vis = ap.task_env("ring", shared_start=False), ap.VisiblePeg(ap.task_env("ring", shared_start=False))
+    np.testing.assert_array_equal(plain.reset(5, np.random.default_rng(1)), vis.reset(5, np.random.default_rng(1)))

@@ -1,10 +1,11 @@
 """Shared by the chapter 13 studies (``gps_arm``, ``gps_arm_start``): one run on the arm and its
 test, public APIs only (``minigps_worlds.arm_policy``). A spec: task ("lego" | "ring"), method
-("gps" | "gps_fixed_start" | "gps_perturbed_start" | "short" | "trajopt" | "centre"), perturbation_cm
+("gps" | "gps_fixed_start" | "gps_perturbed_start" | "gps_visible_peg" | "short" | "trajopt" | "centre"), perturbation_cm
 (training fixture noise), start ("own": one start per target, "shared": the paper's one start pose),
 seed. See ``gps_arm``'s docstring. Every run trains on ``arm_policy.training_env`` with the task's
 ``TRAIN_START_NOISE``, but "gps_fixed_start" and "gps_perturbed_start": the "gps" run with the
-training resets' start perturbation 0 and ``arm_policy.START_NOISE``.
+training resets' start perturbation 0 and ``arm_policy.START_NOISE``; "gps_visible_peg": the "gps" run
+on ``arm_policy.VisiblePeg`` (the training fixture's displacement shown in the point errors).
 """
 import time
 
@@ -45,6 +46,8 @@ def run(spec):
     task, method, seed = spec["task"], spec["method"], spec["seed"]
     shared = spec.get("start", "own") == "shared"
     env = ap.task_env(task, shared_start=shared, perturbation=spec["perturbation_cm"] * ap.CM)
+    if method == "gps_visible_peg":
+        env = ap.VisiblePeg(env)
     test_env = ap.task_env(task, shared_start=shared)
     start_noise = {"gps_fixed_start": 0.0, "gps_perturbed_start": ap.START_NOISE}.get(method)  # None: the task's
     method = "gps" if method.startswith("gps") else method

@@ -10,7 +10,9 @@ settings with GPS's knobs, the paper's 2 x 40 soft-rectifier network. Methods:
   target, and the input sensitivity; per iteration the controllers' mean final distances and the
   total samples (Fig. "gpsresults"); process time of the network's training against the rest.
   ``perturbation_cm`` > 0: the fixture (the peg) is displaced at every training reset by a
-  Gaussian of that std per axis (the paper's remedy on the ring); the test is unperturbed.
+  Gaussian of that std per axis (the paper's remedy on the ring), hidden from the state as in chapter
+  12; ``gps_visible_peg``: the same with the displacement shown in the state's point errors
+  (``arm_policy.VisiblePeg``), as the paper's robot knew where it had moved the peg. The test is unperturbed.
 - ``trajopt``: trajectory optimization alone on the same corners and settings (the comparison of
   Fig. "gpsresults"); each controller tested at its own corner with the same 20 trials.
 - ``centre`` (lego): one linear-Gaussian controller learned at the centre (condition 4) by
@@ -46,6 +48,7 @@ def specs(reduced=False):
             for t, p in (("lego", 0.0), ("ring", 0.0), ("ring", 1.0)) for s in SEEDS]
     runs += [{"task": t, "method": m, "perturbation_cm": 0.0, "seed": s}
              for t, m in (("lego", "gps_fixed_start"), ("ring", "gps_fixed_start")) for s in SEEDS]
+    runs += [{"task": "ring", "method": "gps_visible_peg", "perturbation_cm": 1.0, "seed": s} for s in SEEDS]
     runs += [{"task": t, "method": "trajopt", "perturbation_cm": 0.0, "seed": s} for t in ("lego", "ring") for s in SEEDS]
     runs += [{"task": "lego", "method": "centre", "perturbation_cm": 0.0, "seed": 0}]
     return runs + short
