@@ -17,7 +17,9 @@ from minigps.trajopt import Settings, train
 # start controller of chapter 10 (arm7.recipe.start_controller, omega 6 rad/s, noise beta 0.025 rad)
 # and the loop's settings with both adaptive rules of IV-C on (N from 3, in [3, 6]; epsilon from
 # 200 nats, adapted in [0.1, 1000]). Task-specific terms only where the paper has them: the shoe
-# tree's waypoints (arm7.tasks.SHOE_WAYPOINTS) and the caps' wrist spin (SPIN).
+# tree's waypoints (arm7.tasks.SHOE_WAYPOINTS) and the caps' wrist spin (SPIN), which for the caps
+# the start controller's wrist roll also follows (its PD reference turns at SPIN's rate from SPIN's
+# start; see the fourth session below for why the cost term alone never turned a cap).
 # Cost: the authors' code's w = 5, v = 0.05 (its l2 = 10, l1 = 0.1), alpha = 1e-5, not the paper's
 # w = v = 1: on the lego block the log term's pull with v = 1 was measured to stall on the studs.
 # Start: straight above the inserted pose, 8 cm (ARM_START; issue 11's rule: start poses at least
@@ -74,6 +76,14 @@ from minigps.trajopt import Settings, train
 #   on seeds 10-17: + epsilon 300: 38 of 48, median 29.5; + N in [3, 4]: 37 of 48, median 27.5.
 #   A lighter torque penalty lets the KL-bounded steps spend their nats on the approach rather
 #   than on holding torques small; the slightly wider noise explores the last millimetres.
+#  fourth session (the caps, seeds 10-17, test seeds 7000+; budget 50): the spin term alone never
+#   turns a cap (seeds 10, 11: x, x, the cap engaged and 0.6-0.7 cm from its target): the start
+#   controller's PD holds the wrist roll's angle with a torque noise of 0.037 N m, and turning the
+#   roll 10 rad against that PD (Kp 1.5 N m/rad) is a change of the mean torque of hundreds of
+#   noise deviations per step, so the KL-bounded steps cannot get there. Without the roll's angle
+#   hold (Kp 0 on it): x, x; with it and 10 times the roll's noise: 46, 43. The roll's PD tracking
+#   the spin the cost asks for (this recipe): 19, 22, 29, 15, 22, x, 43, 18 (7 of 8, median 22);
+#   trained on bottle2 instead, seeds 10-13: 30, 44, 22, x. The other tasks' start is unchanged.
 # minigps_book/studies/arm_tasks.py has the declared seeds 0-2 (never used above).
 
 ARM_RECIPE = Settings(iterations=8, epsilon=200.0, n_samples=3, adaptive_epsilon=True, adaptive_samples=True,
@@ -141,11 +151,18 @@ def waypoint_targets(T, dt, n_points, waypoints):
     return target
 
 
-def arm_start_controller(env, condition=0, omega=None, beta=None):
-    """The arm recipe's start controller: ``arm7.recipe.start_controller`` with ``ARM_NOISE``."""
+def arm_start_controller(env, condition=0, omega=None, beta=None, spin=None):
+    """The arm recipe's start controller: ``arm7.recipe.start_controller`` with ``ARM_NOISE``.
+
+    spin: the wrist roll's turning reference (dict(rate, start)); default ``SPIN`` for the bottle
+    scenes (the start controller turns the cap as the spin term asks), None elsewhere (False: none).
+    """
     from .arm7.recipe import start_controller as arm_start
+    if spin is None:
+        spin = SPIN if env.scene.name.startswith("bottle") else False
     return arm_start(env, condition, omega=ARM_NOISE["omega"] if omega is None else omega,
-                     beta=ARM_NOISE["beta"] if beta is None else beta)
+                     beta=ARM_NOISE["beta"] if beta is None else beta,
+                     spin={"rate": spin["rate"], "start": spin["start"]} if spin else None)
 
 
 def learn_arm(env, rng, conditions=None, cost=None, callback=None, omega=None, beta=None, **options):

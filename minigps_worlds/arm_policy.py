@@ -131,18 +131,22 @@ def start_controllers(env, conditions=TRAIN):
     return [learning.arm_start_controller(env, c) for c in conditions]
 
 
-class PerturbedStart:
+class _Wrapper:
+    """What the env wrappers below share: every attribute not their own is ``self.env``'s."""
+
+    def __getattr__(self, name):
+        if name == "env":  # not set yet (e.g. while unpickling)
+            raise AttributeError(name)
+        return getattr(self.env, name)
+
+
+class PerturbedStart(_Wrapper):
     """``env`` whose every ``reset`` also perturbs the start joint angles by N(0, start_noise^2) each,
     drawn from reset's generator after the env's own draws, the arm then at rest: the start
     distribution of a test ``trial``, for training. Everything else is ``env``'s own."""
 
     def __init__(self, env, start_noise):
         self.env, self.start_noise = env, _checks.positive("start_noise", start_noise)
-
-    def __getattr__(self, name):
-        if name == "env":  # not set yet (e.g. while unpickling)
-            raise AttributeError(name)
-        return getattr(self.env, name)
 
     def reset(self, condition, rng):
         self.env.reset(condition, rng)
@@ -152,7 +156,7 @@ class PerturbedStart:
         return self.env.step(u)
 
 
-class VisiblePeg:
+class VisiblePeg(_Wrapper):
     """``env`` (an ``arm7.ArmEnv`` with a fixture perturbation) whose state shows where the fixture
     was moved: the point errors p - p* in x are measured to the displaced fixture's targets, not to
     the nominal ones. The paper's robot moved the peg with its other gripper and knew where it was
@@ -163,11 +167,6 @@ class VisiblePeg:
 
     def __init__(self, env):
         self.env = env
-
-    def __getattr__(self, name):
-        if name == "env":  # not set yet (e.g. while unpickling)
-            raise AttributeError(name)
-        return getattr(self.env, name)
 
     def _shift(self):  # p*_actual - p*_nominal, (3 P,)
         e = self.env

@@ -284,6 +284,29 @@ def test_inertia_scaled_start_controller_holds_and_explores_where_the_2d_gains_b
     assert np.abs(wrist).max() > 0.5 * VELOCITY_LIMIT[5] and np.sum(np.diff(np.sign(wrist)) != 0) > 10
 
 
+def test_start_controller_with_a_spin_turns_the_wrist_roll_at_the_rate_and_leaves_the_rest():
+    """The caps' start controller (spin): the roll's PD tracks a reference turning at ``rate``
+    from ``start``; before then and on every other joint it is the plain PD."""
+    env = ArmEnv("bottle")
+    rate, start = 3.1, 1.5
+    plain = start_controller(env, beta=1e-6)
+    spun = start_controller(env, beta=1e-6, spin={"rate": rate, "start": start})
+    assert np.array_equal(spun.K, plain.K) and np.array_equal(spun.C, plain.C)
+    on = np.arange(env.T) * env.dt >= start
+    assert np.array_equal(spun.k[~on], plain.k[~on]) and np.array_equal(spun.k[:, :6], plain.k[:, :6])
+    X = rollout(env, spun, 0, rng())["X"]  # the cap is 8 cm above the bottle: the roll turns freely
+    roll = X[:, env.index["qdot"]][:, 6]
+    late = np.arange(env.T) * env.dt >= start + 1.0  # a second to settle (bandwidth 6 rad/s)
+    assert np.all(np.abs(roll[late] - rate) < 0.1 * rate)
+    assert np.all(np.abs(roll[np.arange(env.T) * env.dt < start]) < 0.05)  # still before it
+    q = X[:, env.index["q"]]
+    assert np.abs(q[-1, :6] - q[0, :6]).max() < 0.01  # the other joints hold the start pose
+    with pytest.raises(ValueError, match="spin joint"):
+        start_controller(env, spin={"rate": rate, "start": start, "joint": 7})
+    with pytest.raises(ValueError, match="spin rate"):
+        start_controller(env, spin={"rate": np.nan, "start": start})
+
+
 # ---- learning --------------------------------------------------------------------------------
 
 def one_training_iteration(env, rng):

@@ -54,3 +54,18 @@ def test_arm_task_is_learned_within_40_samples(task, seed):
     print(f"{task} seed {seed}: {found[0] if found else None} samples to 5/5 "
           f"(final distance {100 * result.history.column('final_distance')[-1]:.2f} cm)")
     assert found and found[0] <= BUDGET, f"{task} seed {seed} not 5/5 within {BUDGET} samples ({used} used)"
+
+
+def test_the_caps_start_controller_follows_the_spin_term_and_no_other_task_spins():
+    """The recipe's one start-controller difference between tasks: for the bottles the wrist
+    roll's PD tracks the spin the cost asks for (``SPIN``); every other scene holds its start."""
+    from minigps_worlds.arm7 import start_controller
+    from minigps_worlds.learning import ARM_NOISE, SPIN
+    for task in ("bottle", "bottle2", "lego", "ring"):
+        env = arm_env(task)
+        spin = {"rate": SPIN["rate"], "start": SPIN["start"]} if task.startswith("bottle") else None
+        want = start_controller(env, 0, omega=ARM_NOISE["omega"], beta=ARM_NOISE["beta"], spin=spin)
+        got = arm_start_controller(env)
+        assert np.array_equal(got.k, want.k) and np.array_equal(got.K, want.K) and np.array_equal(got.C, want.C)
+        plain = start_controller(env, 0, omega=ARM_NOISE["omega"], beta=ARM_NOISE["beta"])
+        assert np.array_equal(got.k, plain.k) != task.startswith("bottle")

@@ -37,6 +37,12 @@ class _Timed:
         return self.inner.net
 
 
+def diverged_fits(history):
+    """The fits whose model made a marginal diverge (``minigps.trajopt.Row.diverged_steps``):
+    [[iteration, condition, diverged steps], ...]."""
+    return [[r.iteration, r.condition, r.diverged_steps] for r in history.rows if r.diverged_steps]
+
+
 def _curve(history):
     used, d = ap.distance_curve(history)
     return {"samples": [int(n) for n in used], "distance": [[round(float(v), 5) for v in row] for row in d]}
@@ -63,10 +69,7 @@ def run(spec):
         train_s = time.process_time() - t0
         out = {**_curve(result.history), "train_s": round(train_s, 1), "network_s": round(clock["network"], 1),
                "stopped": stopped,
-               # the fits whose model made a marginal diverge (minigps.trajopt.Row.diverged_steps):
-               # [iteration, condition, diverged steps]
-               "diverged_fits": [[r.iteration, r.condition, r.diverged_steps] for r in result.history.rows
-                                 if r.diverged_steps],
+               "diverged_fits": diverged_fits(result.history),
                "samples_until_within": ap.samples_until_within(result.history),
                "policy_kl": [round(float(v), 3) for v in result.history.column("policy_kl")]}
         if method == "short":
@@ -82,7 +85,7 @@ def run(spec):
     train_s = time.process_time() - t0
     out = {"train_s": round(train_s, 1), "samples_until_within": ap.samples_until_within(result.history,
                                                                                         len(conditions)),
-           "diverged_fits": [[r.iteration, r.condition, r.diverged_steps] for r in result.history.rows if r.diverged_steps]}
+           "diverged_fits": diverged_fits(result.history)}
     used, d = ap.distance_curve(result.history, len(conditions))
     out.update(samples=[int(n) for n in used], distance=[[round(float(v), 5) for v in row] for row in d])
     if method == "trajopt":

@@ -24,18 +24,28 @@ def pd_gains(env, q, omega=6.0, zeta=1.0):
     return m * omega**2, 2 * zeta * omega * m
 
 
-def start_controller(env, condition=0, omega=6.0, beta=0.05, zeta=1.0):
+def start_controller(env, condition=0, omega=6.0, beta=0.05, zeta=1.0, spin=None):
     """A LinearGaussianController (T, 7, dX) holding condition's start pose with noise.
 
     u = Kp (q_start - q) - Kd qdot + noise, Kp, Kd from ``pd_gains`` at the start pose, noise
     N(0, diag((beta Kp)^2)) per step (beta in rad: 0.05 moves the object ~2 cm, 0.02 ~8 mm).
+    spin: None, or dict(rate (rad/s), start (s)[, joint (default 6, the wrist roll)]): that
+    joint's PD then tracks a reference turning at ``rate`` from ``start`` on, q_ref(t) = q_start +
+    rate max(t dt - start, 0), qdot_ref = rate from then (its share of k per step).
     """
     q0 = env.start_q(condition)
     kp, kd = pd_gains(env, q0, omega, zeta)
     beta = validate.positive("beta", beta)
     pd = pd_controller(env.T, env.dX, env.index["q"], env.index["qdot"], q0, kp=kp, kd=kd, variance=1.0)
     C = np.broadcast_to(np.diag((beta * kp) ** 2), pd.C.shape).copy()
-    return LinearGaussianController(pd.K, pd.k, C)
+    k = pd.k.copy()
+    if spin is not None:
+        j = validate.index("spin joint", spin.get("joint", 6), kp.size)
+        rate = float(validate.array("spin rate", spin["rate"], ()))
+        start = validate.positive("spin start", spin["start"], allow_zero=True)
+        t = np.arange(env.T) * env.dt
+        k[:, j] += kp[j] * rate * np.maximum(t - start, 0.0) + kd[j] * rate * (t >= start)
+    return LinearGaussianController(pd.K, k, C)
 
 
 def limit_scaled_controller(env, condition=0, kp=2.0, kd=0.5, noise=0.1):
