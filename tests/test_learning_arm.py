@@ -18,11 +18,11 @@ from minigps_worlds.learning import arm_env, arm_start_controller, learn_arm
 BUDGET, MARGIN = 40, 9
 # (task, seed): one seed per task where the stored study has a run within BUDGET - MARGIN = 31:
 # lego seed 0 (17 samples), ring seed 1 (26), lego_held seed 0 (27), airplane seed 1 (21), shoe
-# seed 1 (23). lego_free's best (seed 0, 40) is within 40 but not with the margin, and the bottle
-# is unsolved: neither runs here. (Before the 2026-12-25 re-run on this CPU type the five were
-# lego 0, ring 1, lego_free 0, lego_held 0 and shoe 1: the seeds that leave a margin change with
-# the CPU, the rule does not.)
-CASES = [("lego", 0), ("ring", 1), ("lego_held", 0), ("airplane", 1), ("shoe", 1)]
+# seed 1 (23), bottle seed 0 (24; the caps are solved since their start controller turns the
+# wrist). lego_free's best (seed 0, 40) is within 40 but not with the margin: it does not run
+# here. (Before the 2026-12-25 re-run on this CPU type the five were lego 0, ring 1, lego_free 0,
+# lego_held 0 and shoe 1: the seeds that leave a margin change with the CPU, the rule does not.)
+CASES = [("lego", 0), ("ring", 1), ("lego_held", 0), ("airplane", 1), ("shoe", 1), ("bottle", 0)]
 
 
 def _test_seeds(seed):
