@@ -42,6 +42,7 @@
   design_start_gains: 4
 11_arm_tasks:
   waypoint_targets: 2
+  action_kl: 2
 12_robustness:
   capture_offset: 2
 13_arm_policies:
