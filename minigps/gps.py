@@ -147,6 +147,11 @@ class DivergingMarginalError(ValueError):
         self.t = t
 
 
+def _draw(mu, L, noise):
+    """mu_t + L_t z for every step and draw: mu (T, dX), L (T, dX, dX), noise z (T, n, dX) -> (T, n, dX)."""
+    return mu[:, None] + np.einsum("tij,tnj->tni", L, noise)
+
+
 def synthetic_states(controller, dynamics, n, rng):
     """States drawn from the marginals p(x_t) of ``controller`` under ``dynamics``: (T, n, dX).
 
@@ -158,7 +163,7 @@ def synthetic_states(controller, dynamics, n, rng):
     if t0 < controller.T:
         raise DivergingMarginalError(t0, why + ": under these dynamics the controller's closed loop is "
                                      "unstable and p(x_t) cannot be sampled from that step on")
-    return mu[:, None] + np.einsum("tij,tnj->tni", L, rng.standard_normal((controller.T, n, controller.dX)))
+    return _draw(mu, L, rng.standard_normal((controller.T, n, controller.dX)))
 
 
 def synthetic_or_real(controller, dynamics, real, n, rng):
@@ -176,8 +181,8 @@ def synthetic_or_real(controller, dynamics, real, n, rng):
     mu, L, t0, _ = state_factors(controller, dynamics)
     noise = rng.standard_normal((controller.T, n, controller.dX))
     if t0 == controller.T:
-        return mu[:, None] + np.einsum("tij,tnj->tni", L, noise), 0
-    head = mu[:t0, None] + np.einsum("tij,tnj->tni", L, noise[:t0])
+        return _draw(mu, L, noise), 0
+    head = _draw(mu[:t0], L, noise[:t0])
     pick = rng.integers(real.shape[1], size=(controller.T - t0, n))
     tail = real[np.arange(t0, controller.T)[:, None], pick]
     return np.concatenate([head, tail], axis=0), controller.T - t0

@@ -89,15 +89,23 @@ def kl_divergence(new, old, dynamics):
     return np.maximum(kl, 0.0)
 
 
-def state_factors(controller, dynamics):
+def state_factors(controller, dynamics, marginals=None):
     """The state marginals p(x_t) as ``forward`` gives them, ready to sample: mean mu (T, dX) and the Cholesky factors L (t0, dX, dX) of its covariance (plus
     1e-10 I) for the steps before t0, the first step where the covariance is not finite or not
     positive definite (t0 = T when there is none), and a description of that step ('' if none).
+    marginals: ``forward(controller, dynamics)`` if already computed (it is not recomputed).
 
     Under fitted dynamics whose closed loop is unstable the covariance grows geometrically until its
     round-off has negative eigenvalues: t0 < T says p(x_t) has diverged there."""
-    mu, Sigma = forward(controller, dynamics)
     dX, T = controller.dX, controller.T
+    if marginals is None:
+        mu, Sigma = forward(controller, dynamics)
+    else:  # not finite-checked: a diverged marginal is what this function reports
+        mu, Sigma = (np.asarray(a, dtype=float) for a in marginals)
+        D = dX + controller.dU
+        if mu.shape != (T, D) or Sigma.shape != (T, D, D):
+            raise ValueError(f"marginals must be forward's (mu (T, dX+dU), Sigma (T, dX+dU, dX+dU)) = "
+                             f"(({T}, {D}), ({T}, {D}, {D})), got {mu.shape} and {Sigma.shape}")
     S = Sigma[:, :dX, :dX] + 1e-10 * np.eye(dX)
     mu = mu[:, :dX]
     if np.all(np.isfinite(S)):

@@ -231,9 +231,11 @@ class Row:
     spread, the analytic cost of the sampled controller, the predicted cost of the updated one, the
     update's KL, epsilon, eta and eta search passes, the samples' mean final distance to the target
     (NaN if the environment has no ``index["point_err"]``); GPS adds the policy KL (sum over t of
-    the paper's KL), lam (mean over t of lambda), NaN in trajectory optimization, and diverged_steps
-    (steps where p(x_t) diverged under the fitted dynamics and the real states stood in for the
-    synthetic ones: ``gps.synthetic_or_real``; 0 in trajectory optimization)."""
+    the paper's KL), lam (mean over t of lambda), NaN in trajectory optimization, and diverged_steps:
+    the steps from the first at which the sampled controller's own p(x_t) diverged under the fitted
+    dynamics (``Fit.diverged``: that condition kept its controller), in both loops; GPS reports the
+    larger of that and the steps at which the real states stood in for the synthetic ones because an
+    updated controller's p(x_t) diverged (``gps.synthetic_or_real``). 0: no divergence."""
 
     iteration: int
     condition: int
@@ -397,11 +399,12 @@ def fit_condition(env, cost, cond, s, rng, settings):
     prior = dynamics_fit.fit_prior(np.array(Xw), np.array(Uw), rng, init=s.prior, **settings.prior_options)
     dyn = dynamics_fit.fit_dynamics(X, U, prior)
     q = expand(cost, X, U)
-    analytic = float(expected_cost(*forward(s.controller, dyn), q).sum())  # l_k^k
+    marginals = forward(s.controller, dyn)
+    analytic = float(expected_cost(*marginals, q).sum())  # l_k^k
     # The sampled controller's own marginal under the fitted model: where it diverges (an unstable
     # fitted closed loop, while the real samples stayed bounded) the model contradicts the data,
     # and its analytic costs are round-off: no step-size change from them, no update from it.
-    diverged = s.controller.T - state_factors(s.controller, dyn)[2]
+    diverged = s.controller.T - state_factors(s.controller, dyn, marginals)[2]
     epsilon = s.epsilon
     if settings.adaptive_epsilon and s.last is not None and not diverged:
         epsilon = adaptive.new_epsilon(epsilon, s.last.cost, s.last.predicted, analytic, *settings.epsilon_bounds())

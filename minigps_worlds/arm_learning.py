@@ -80,10 +80,18 @@ from minigps.trajopt import Settings, train
 #   turns a cap (seeds 10, 11: x, x, the cap engaged and 0.6-0.7 cm from its target): the start
 #   controller's PD holds the wrist roll's angle with a torque noise of 0.037 N m, and turning the
 #   roll 10 rad against that PD (Kp 1.5 N m/rad) is a change of the mean torque of hundreds of
-#   noise deviations per step, so the KL-bounded steps cannot get there. Without the roll's angle
-#   hold (Kp 0 on it): x, x; with it and 10 times the roll's noise: 46, 43. The roll's PD tracking
+#   noise deviations per step, which is likely why the KL-bounded steps did not get there (chapter
+#   11's exercise 2 measures it: 2.8e6 nats, an update moving at most 1000). Without the roll's
+#   angle hold (Kp 0 on it): x, x; without the hold and with 10 times the roll's noise: 46, 43. The roll's PD tracking
 #   the spin the cost asks for (this recipe): 19, 22, 29, 15, 22, x, 43, 18 (7 of 8, median 22);
 #   trained on bottle2 instead, seeds 10-13: 30, 44, 22, x. The other tasks' start is unchanged.
+#  fifth session (the 7 tasks x seeds 10-17 = 56 runs, budget 50, test seeds 7000 + 10 seed + 0..4;
+#   "solved" of 56, within 40, median with x counted as > 50): this recipe 44, 43, median 28;
+#   the GMM prior's strength 0.3: 43, 40, 28.5; 1.5: 50, 43, 30; 2: 47, 43, 29; 3: 46, 39, 30 (the
+#   ring 8 of 8 against this recipe's 4, but 5 of 8 at strength 2 and at 5: the seeds' spread);
+#   5: 43, 40, 33.5; at most 8 clusters: 34, 26, 43; 20 points per cluster (more clusters): 38,
+#   28, 40; a window of 10 trajectories: 45, 41, 27. None moves the median by more than the seeds'
+#   spread (the targets of chapter 11, median 25 and every run within 40, are further): unchanged.
 # minigps_book/studies/arm_tasks.py has the declared seeds 0-2 (never used above).
 
 ARM_RECIPE = Settings(iterations=8, epsilon=200.0, n_samples=3, adaptive_epsilon=True, adaptive_samples=True,
@@ -165,13 +173,19 @@ def arm_start_controller(env, condition=0, omega=None, beta=None, spin=None):
                      spin={"rate": spin["rate"], "start": spin["start"]} if spin else None)
 
 
-def learn_arm(env, rng, conditions=None, cost=None, callback=None, omega=None, beta=None, **options):
+def learn_arm(env, rng, conditions=None, cost=None, callback=None, omega=None, beta=None, init=None, **options):
     """Learn linear-Gaussian controllers for an arm task from scratch with the arm recipe.
 
     env: an ``arm7.ArmEnv``; options: ``Settings`` fields replacing ``ARM_RECIPE``'s; cost: default
-    ``arm_cost(env)``. Returns the ``minigps.trajopt.Result``.
+    ``arm_cost(env)``; init: one start controller per condition, default the recipe's
+    (``arm_start_controller(env, c, omega, beta)``). Returns the ``minigps.trajopt.Result``.
     """
     conditions = list(range(len(env.conditions))) if conditions is None else list(conditions)
     cost = arm_cost(env) if cost is None else cost
-    init = [arm_start_controller(env, c, omega, beta) for c in conditions]
-    return train(env, cost, init, replace(ARM_RECIPE, **options), rng, conditions=conditions, callback=callback)
+    if init is None:
+        init = [arm_start_controller(env, c, omega, beta) for c in conditions]
+    elif omega is not None or beta is not None:
+        raise ValueError("pass either init (the start controllers) or omega / beta (the recipe's start's), not both")
+    elif len(init) != len(conditions):
+        raise ValueError(f"init must hold one start controller per condition ({len(conditions)}), got {len(init)}")
+    return train(env, cost, list(init), replace(ARM_RECIPE, **options), rng, conditions=conditions, callback=callback)

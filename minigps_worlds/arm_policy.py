@@ -152,9 +152,6 @@ class PerturbedStart(_Wrapper):
         self.env.reset(condition, rng)
         return _perturb_start(self.env, rng, self.start_noise)
 
-    def step(self, u):
-        return self.env.step(u)
-
 
 class VisiblePeg(_Wrapper):
     """``env`` (an ``arm7.ArmEnv`` with a fixture perturbation) whose state shows where the fixture

@@ -69,3 +69,19 @@ def test_the_caps_start_controller_follows_the_spin_term_and_no_other_task_spins
         assert np.array_equal(got.k, want.k) and np.array_equal(got.K, want.K) and np.array_equal(got.C, want.C)
         plain = start_controller(env, 0, omega=ARM_NOISE["omega"], beta=ARM_NOISE["beta"])
         assert np.array_equal(got.k, plain.k) != task.startswith("bottle")
+
+
+def test_learn_arm_takes_its_start_controllers_from_init():
+    """``init`` replaces the recipe's start controllers: passing the recipe's own gives the same run
+    bit for bit, another one another run; a wrong count or init with omega / beta is refused."""
+    env = arm_env("lego")
+    default = learn_arm(env, np.random.default_rng(3), iterations=1)
+    same = learn_arm(env, np.random.default_rng(3), iterations=1, init=[arm_start_controller(env)])
+    np.testing.assert_array_equal(default.controllers[0].k, same.controllers[0].k)
+    np.testing.assert_array_equal(default.controllers[0].K, same.controllers[0].K)
+    other = learn_arm(env, np.random.default_rng(3), iterations=1, init=[arm_start_controller(env, beta=0.05)])
+    assert not np.array_equal(default.controllers[0].k, other.controllers[0].k)
+    with pytest.raises(ValueError, match="one start controller per condition"):
+        learn_arm(env, np.random.default_rng(3), iterations=1, init=[arm_start_controller(env)] * 2)
+    with pytest.raises(ValueError, match="not both"):
+        learn_arm(env, np.random.default_rng(3), iterations=1, init=[arm_start_controller(env)], beta=0.05)

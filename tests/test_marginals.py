@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from minigps.linear_gaussian import LinearGaussianController, LinearGaussianDynamics
-from minigps.marginals import expected_cost, forward, kl_divergence
+from minigps.marginals import expected_cost, forward, kl_divergence, state_factors
 from problems import random_controller, random_cost, random_dynamics, rollouts
 
 N = 20000
@@ -63,6 +63,23 @@ def test_kl_matches_monte_carlo(problem):
 def test_kl_of_a_controller_with_itself_is_zero(problem):
     dyn, controller, _ = problem
     assert np.allclose(kl_divergence(controller, controller, dyn), 0.0, atol=1e-10)
+
+
+def test_state_factors_from_given_marginals_are_those_it_computes(problem):
+    """Passing forward's marginals (as the learning loop does, to run the forward pass once) gives
+    the same factors bit for bit; marginals of another shape are refused by name."""
+    dyn, controller, _ = problem
+    own = state_factors(controller, dyn)
+    given = state_factors(controller, dyn, forward(controller, dyn))
+    for a, b in zip(own[:2], given[:2]):
+        np.testing.assert_array_equal(a, b)
+    assert own[2:] == given[2:] == (controller.T, "")
+    L = own[1]  # and they are the covariance's factors
+    np.testing.assert_allclose(L @ np.swapaxes(L, 1, 2), forward(controller, dyn)[1][:, :controller.dX, :controller.dX],
+                               rtol=1e-9, atol=1e-9)
+    mu, Sigma = forward(controller, dyn)
+    with pytest.raises(ValueError, match="marginals must be"):
+        state_factors(controller, dyn, (mu[:-1], Sigma[:-1]))
 
 
 def test_mismatched_controller_and_dynamics_are_rejected(problem):

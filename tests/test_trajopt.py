@@ -268,8 +268,8 @@ def test_a_fitted_model_whose_marginal_diverges_is_not_used_for_an_update(run, m
     clean = run(PointMass(), settings, np.random.default_rng(0))
     calls = []
 
-    def reported(controller, dynamics):
-        mu, L, t0, why = original(controller, dynamics)
+    def reported(controller, dynamics, *marginals):
+        mu, L, t0, why = original(controller, dynamics, *marginals)
         calls.append(1)
         return (mu, L[:controller.T - 3], controller.T - 3, "forced") if len(calls) == 3 else (mu, L, t0, why)
 

@@ -17,13 +17,12 @@ chapter draws it and measures the paper's strategies on it. A spec may also set
 start controller holding the wrist roll still, the recipe before 2026-12-25): study ``arm_caps``.
 """
 import time
-from dataclasses import replace
 
 import numpy as np
 
-from minigps.trajopt import TrainingError, train
+from minigps.trajopt import TrainingError
 from minigps_worlds.arm7 import rollout, successes
-from minigps_worlds.learning import ARM_RECIPE, arm_cost, arm_env, arm_start_controller, learn_arm
+from minigps_worlds.learning import arm_cost, arm_env, arm_start_controller, learn_arm
 
 DESCRIPTION = "samples to 5/5 test successes and wall time per arm task, seeds 0-2, one recipe"
 CHAPTER = "11_arm_tasks"
@@ -89,11 +88,9 @@ def run(spec):
     try:
         rng = np.random.default_rng(spec["seed"])
         cost = None if spec.get("spin_term", True) else arm_cost(env, spin=False)
-        if spec.get("turning_start", True):  # the recipe's own start (for the caps, the roll turning)
-            learn_arm(timed, rng, callback=callback, iterations=BUDGET, cost=cost)
-        else:  # the caps' start controller holding the roll still (learn_arm's loop, that start)
-            train(timed, arm_cost(env) if cost is None else cost, [arm_start_controller(env, 0, spin=False)],
-                  replace(ARM_RECIPE, iterations=BUDGET), rng, conditions=[0], callback=callback)
+        # the recipe's own start (for the caps, the roll turning), or one holding the roll still
+        init = None if spec.get("turning_start", True) else [arm_start_controller(env, 0, spin=False)]
+        learn_arm(timed, rng, callback=callback, iterations=BUDGET, cost=cost, init=init)
     except TrainingError as err:  # recorded, not raised: the other runs of the study still count
         error = str(err)
     wall = time.perf_counter() - start
