@@ -78,9 +78,11 @@ def tip_paths(env, policy, conditions=TEST):
 
 
 def gps_run(env, seed, observe=None):
-    """Chapter 09's GPS run (as ``_beyond.gps_2d``) on ``env``; returns the ``Result``."""
+    """Chapter 09's GPS run (as ``_beyond.gps_2d``) on ``env``; returns the ``Result``. observe: the
+    policy's input o(X), states (n, dX) -> inputs (n, dO), e.g. ``ch15.blind(env)`` (None: the full
+    state); dO is read from o of one state (zeros), so any such function will do."""
     rng = np.random.default_rng(seed)
-    dO = env.dX if observe is None else len(observe.keep)
+    dO = env.dX if observe is None else np.asarray(observe(np.zeros((1, env.dX)))).shape[1]
     net = gps.NetworkPolicy(mlp.init(dO, env.dU, rng), iterations=1500)
     settings = replace(RECIPE, **{**SETTINGS, "iterations": ITERATIONS, "n_synthetic": 50})
     return ch15.gps_train(env, task_cost(env), [start_controller(env, c) for c in TRAIN], net, settings, rng,
