@@ -21,6 +21,7 @@ SOURCES = SOURCES_2D + ("minigps_book/ch15.py", "minigps_book/studies/_beyond.py
 SEEDS = range(5)
 METHODS = ("cem", "cem20", "minigps")
 LABELS = {"cem": "CEM, population 50", "cem20": "CEM, population 20", "minigps": "minigps trajopt"}
+CEM20 = (20, 4)  # (population, elite) of the "cem20" runs
 
 
 def specs(reduced=False):
@@ -32,7 +33,7 @@ def specs(reduced=False):
 def run(spec):
     if spec["method"] == "minigps":
         return minigps_2d(spec["seed"])
-    return cem_2d(spec["seed"], *((20, 4) if spec["method"] == "cem20" else ()))
+    return cem_2d(spec["seed"], *(CEM20 if spec["method"] == "cem20" else ()))
 
 
 def table(result):
