@@ -55,6 +55,7 @@
   covariance_step: 4
   my_task: 6
   task_report: 4
-  ablation_report: 8
+  my_study: 1
+  ablation_report: 7
   my_observation: 3
   input_report: 5
