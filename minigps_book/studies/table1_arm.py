@@ -86,8 +86,9 @@ def specs(reduced=False):
     return out
 
 
-def train(task, train_cm, seed, budget=BUDGET):
-    """Learn one row's controller; returns (controller, info) with the curve and the samples used."""
+def train(task, train_cm, seed, budget=BUDGET, beta=None):
+    """Learn one row's controller; returns (controller, info) with the curve and the samples used.
+    beta: the start controller's noise (rad, ``learn_arm``'s; None: the recipe's ``ARM_NOISE``)."""
     env = arm_env(task, perturbation=train_cm * CM)
     curve, last = [], [None]
 
@@ -99,7 +100,7 @@ def train(task, train_cm, seed, budget=BUDGET):
 
     error = None
     try:
-        learn_arm(env, np.random.default_rng(seed), callback=callback, iterations=10 * budget)
+        learn_arm(env, np.random.default_rng(seed), callback=callback, iterations=10 * budget, beta=beta)
     except TrainingError as err:  # recorded: the last controller is tested as it is
         error = str(err)
     if last[0] is None:
