@@ -168,3 +168,27 @@ def test_the_stored_study_is_consistent_with_its_verdicts():
             # a success needs every point within the scene's 5 mm of its real target
             ok = np.array([v == "1" for v in cell["verdicts"]])
             assert np.all(np.array(cell["error_mm"])[ok] <= 5.0)
+
+
+def test_the_noise_study_reads_its_runs_and_table_i_row_by_seed():
+    """table1_noise.successes: scale 1 is table1_arm's unperturbed row (no mean action stored for
+    it: None), the other scales the study's own runs, both in seed order, counts of the verdicts."""
+    from minigps_book.studies import table1_noise as tn
+    try:
+        table1, noise = stored("table1_arm"), stored("table1_noise")
+    except FileNotFoundError:
+        pytest.skip("results/table1_noise.json not stored yet")
+    assert {json.dumps(r["spec"], sort_keys=True) for r in noise.runs} == {
+        json.dumps(s, sort_keys=True) for s in tn.specs()}
+    for task in study.TASKS:
+        rho = study.WINDOW[task][1]
+        row = {r["spec"]["seed"]: r["result"]["window"][study.key(rho)]["verdicts"].count("1")
+               for r in table1.select(kind="learned", task=task, train_cm=0)}
+        assert tn.successes(noise, table1, task, 1, rho) == [row[s] for s in sorted(row)]
+        assert tn.successes(noise, table1, task, 1, rho, mean=True) is None
+        for scale in tn.SCALES:
+            for which, mean in (("window", False), ("mean_window", True)):
+                own = {r["spec"]["seed"]: r["result"][which][study.key(rho)]["verdicts"].count("1")
+                       for r in noise.select(task=task, scale=scale)}
+                assert tn.successes(noise, table1, task, scale, rho, mean) == [own[s] for s in sorted(own)]
+    assert len(tn.table(noise, table1).splitlines()) == sum(1 + len(study.WINDOW[t]) for t in study.TASKS)
