@@ -147,6 +147,22 @@ def make_chapter(solution_nb):
 STAMP_KEY = "minigps"
 
 
+def merge_streams(outputs):
+    """The outputs with each run of consecutive stream outputs of one name (stdout, stderr) merged
+    into one: the kernel may flush a print's text and its newline as two messages, more often on a
+    loaded machine, so a cell's stored outputs would otherwise depend on the load. Nothing is
+    reordered: a stream after a figure stays after it. Returns a new list; the inputs are not changed."""
+    merged = []
+    for output in outputs:
+        if (output.get("output_type") == "stream" and merged and merged[-1].get("output_type") == "stream"
+                and merged[-1].get("name") == output.get("name")):
+            merged[-1] = copy.deepcopy(merged[-1])
+            merged[-1]["text"] = merged[-1]["text"] + output["text"]
+        else:
+            merged.append(output)
+    return merged
+
+
 def sources_hash(nb):
     """SHA-256 of what a person writes in a notebook: the kind and source of every cell, in order.
 

@@ -109,6 +109,9 @@ def execute_notebook(path, timeout=600, progress=None):
     finally:
         show.done()
     seconds = time.perf_counter() - start
+    for cell in nb.cells:
+        if cell.cell_type == "code":
+            cell.outputs = bookutils.merge_streams(cell.outputs)
     for cell in added:
         cell.metadata["tags"].remove("raises-exception")
         if not cell.metadata["tags"]:

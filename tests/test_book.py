@@ -9,6 +9,7 @@
 
 Quick run without the notebooks and the HTML build: pytest -k "not nbval and not html".
 """
+import copy
 import json
 import os
 import shutil
@@ -695,6 +696,23 @@ def test_minigps_book_is_installed_and_minigps_does_not_import_it(tmp_path):
     result = subprocess.run([PY, "-c", code], capture_output=True, text=True, cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     assert Path(result.stdout.strip()).parent == REPO / "minigps_book"
+
+
+def test_merge_streams_joins_consecutive_streams_of_one_name_only():
+    """A print flushed as two messages ("True", "\\n") is stored as one output; streams of another
+    name, or separated by a figure, stay apart and in order; the inputs are left as they were."""
+    from nbformat.v4 import new_output
+    outs = [new_output("stream", name="stdout", text="True"), new_output("stream", name="stdout", text="\n"),
+            new_output("stream", name="stderr", text="warn\n"), new_output("stream", name="stderr", text="more\n"),
+            new_output("display_data", data={"text/plain": "<Figure>"}),
+            new_output("stream", name="stdout", text="after\n")]
+    before = copy.deepcopy(outs)
+    merged = bookutils.merge_streams(outs)
+    assert [(o.output_type, o.get("name"), o.get("text")) for o in merged] == [
+        ("stream", "stdout", "True\n"), ("stream", "stderr", "warn\nmore\n"), ("display_data", None, None),
+        ("stream", "stdout", "after\n")]
+    assert outs == before
+    assert bookutils.merge_streams([]) == []
 
 
 # ---------------------------------------------------------------------------------------------
